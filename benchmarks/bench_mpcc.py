@@ -17,7 +17,8 @@ from dataclasses import replace
 import numpy as np
 
 from admpcc.model import build_model, eta_from_mu
-from admpcc.mpcc import MPCC, MPCCConfig, ReferencePath
+from admpcc.mpcc import MPCC, MPCCConfig
+from admpcc.reference import ReferencePath
 
 
 def _closed_loop(mpcc, ref, plant, project, laps, vx0, eta, max_steps):

@@ -12,7 +12,9 @@ import pytest
 from scipy.interpolate import CubicSpline
 
 from admpcc.model import build_model, eta_from_mu
-from admpcc.mpcc import MPCC, NW, NZ, MPCCConfig, ReferencePath
+from admpcc.mpcc import MPCC, MPCCConfig
+from admpcc.mpcc_nlp import NW, NZ
+from admpcc.reference import ReferencePath
 
 ETA = eta_from_mu(1.2)
 REPO = Path(__file__).resolve().parents[1]
@@ -131,6 +133,23 @@ def test_braking_speed_profile(stadium):
     before = np.searchsorted(stadium.theta, 100.0)
     assert v[before] == pytest.approx(np.sqrt(8.0 * 40 + 2 * 3.0 * 50), rel=1e-3)
     assert v.max() <= 50.0
+
+
+def test_fatrop_stage_derivatives_equal_casadis_own(stadium, fatrop):
+    """The compiled per-stage Jacobian and Hessian that FATROP evaluates are CasADi's exact
+    derivatives of the whole NLP, at a perturbed plan with random multipliers."""
+    reference = MPCC(stadium, MPCCConfig(compiled=False))
+    rng = np.random.default_rng(3)
+    x0 = np.array([0.0, 0.3, 0.02, 14.0, 0.4, 0.1, 0.03])
+    fatrop.reset(x0, 0.0)
+    plan = fatrop.plan_vector() + 0.05 * rng.standard_normal(fatrop.plan_vector().size)
+    p = fatrop.parameters(x0, 0.0, (2.0, 800.0, 300.0), eta_from_mu(0.9), plan)
+    lam = rng.standard_normal(reference.nlp()["lbg"].size)
+    for name, args in (("nlp_jac_g", (plan, p)), ("nlp_hess_l", (plan, p, 0.7, lam))):
+        ours, theirs = fatrop.nlp()[name](*args), reference.nlp()[name](*args)
+        for a, b in zip(ours, theirs):
+            a, b = np.asarray(a.full()), np.asarray(b.full())
+            assert np.max(np.abs(a - b)) <= 1e-10 * max(1.0, np.max(np.abs(b)))
 
 
 @pytest.mark.parametrize("solver", ["fatrop", "ipopt"])

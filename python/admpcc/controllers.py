@@ -58,7 +58,8 @@ class MPCCController:
     def __init__(self, track, *, solver: str = "fatrop", T_h: int = 20, dt: float = 0.05,
                  q=(1.0, 1000.0, 250.0), eta=None, params: VehicleParams | None = None,
                  half_width: float | None = None):
-        from .mpcc import MPCC, MPCCConfig, ReferencePath
+        from .mpcc import MPCC, MPCCConfig
+        from .reference import ReferencePath
 
         self.params = params or VehicleParams()
         self.q = np.asarray(q, dtype=float)

@@ -50,7 +50,13 @@ Choices the paper leaves open (all in ``MPCCConfig``):
 * Solvers: IPOPT with MUMPS (reference) and FATROP (fast path) on the same NLP, stage-wise
   ``[x_i, theta_i, ddelta_i, Fa_i/m, v_i, s_i, t_i]`` with the dynamics rows of each stage before
   its path rows and ``x_0`` fixed by equality rows at stage 0, the layout FATROP's manual structure
-  detection needs. The NLP's functions are generated as C and compiled once (``compiled``).
+  detection needs (:mod:`admpcc.mpcc_nlp`). The NLP's functions are generated as C and compiled
+  once (``compiled``). What makes FATROP fast here: the rows' Jacobian and the Lagrangian's
+  Hessian assembled from per-stage SX derivatives (exact, about half the instructions of CasADi's
+  derivatives of the whole graph), and a warm start kept near the solution (``mu_init = 1e-3``,
+  ``bound_push = bound_frac = 1e-5``, barrier decrease factor 0.1: about 8 iterations a solve
+  instead of 10). Measured by ``admpcc bench mpcc`` on Oschersleben x 0.25 (one lap, this
+  project's 2-core machine): median 6.9 -> 3.5 ms, p99 11.8 -> 7.1 ms, same lap time.
 * Failure: a solve that does not report success, or returns non-finite values, is replaced by the
   previous plan shifted by one stage and counted in ``failures``; the returned input is always
   finite and within the limits.
@@ -58,183 +64,22 @@ Choices the paper leaves open (all in ``MPCCConfig``):
 
 from __future__ import annotations
 
-import hashlib
-import os
-import subprocess
-import tempfile
 import time
 from dataclasses import dataclass
-from functools import cached_property
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
 from admpcc.model import DT, M_MPCC, NU, NX, build_model, default_params, eta_from_mu
+from admpcc.mpcc_nlp import NEND, NREF, NW, NZ, StageNLP, compiled_library
+from admpcc.reference import ReferencePath
 
-NZ = NX + 1  # stage state: vehicle state and theta
-NW = NU + 3  # stage input: ddelta, Fa/m, v, edge slack, tyre slack
-NEND = 3  # stage T_h's input: edge, speed and tyre slacks
-NREF = 7  # per-stage reference: xc, yc, cos Phi, sin Phi, theta_bar, w_left, w_right
 ETA_NOMINAL = eta_from_mu(1.2)  # SPEC's eta_gt
-
-
-_CFLAGS = ("-O1",)  # -O3 doubles the compile time (about 20 s) for 3 % less solve time
-
-
-def _compiled_library(solver: ca.Function) -> str:
-    """Shared library with ``solver``'s NLP functions, compiled once per distinct C source.
-
-    The NLP depends on the horizon, model and vehicle only (track, weights and eta are
-    parameters), so one library serves every track. Cache: ``$ADMPCC_CACHE/mpcc``, default
-    ``${XDG_CACHE_HOME:-~/.cache}/admpcc/mpcc`` (as ``admpcc.tracks``); compiler: ``$CC`` or gcc.
-    """
-    gen = ca.CodeGenerator("mpcc_nlp.c", {"with_header": False})
-    gen.add(solver.oracle())
-    for name in solver.get_function():
-        gen.add(solver.get_function(name))
-    xdg = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    cache = Path(os.environ.get("ADMPCC_CACHE") or Path(xdg) / "admpcc") / "mpcc"
-    with tempfile.TemporaryDirectory() as tmp:
-        src = Path(gen.generate(tmp + os.sep))
-        digest = hashlib.sha256(src.read_bytes() + " ".join(_CFLAGS).encode()).hexdigest()
-        lib = cache / f"mpcc_{digest[:20]}.so"
-        if not lib.exists():
-            cache.mkdir(parents=True, exist_ok=True)
-            part = lib.with_suffix(f".{os.getpid()}.part")  # parallel builds must not collide
-            cc = os.environ.get("CC", "gcc")
-            subprocess.run([cc, *_CFLAGS, "-shared", "-fPIC", str(src), "-o", str(part)],
-                           check=True, capture_output=True)
-            os.replace(part, lib)
-    return str(lib)
 
 
 def _clamp(value: float, bound: float) -> float:
     """``value`` limited to ``[-bound, bound]``, 0 if it is not a number."""
     return min(max(float(value), -bound), bound) if value == value else 0.0
-
-
-@dataclass(frozen=True)
-class ReferencePath:
-    """Centre line sampled on a uniform arc-length grid ``theta`` over ``[0, length)``.
-
-    ``dx, dy`` and ``ddx, ddy`` are the first and second derivatives with respect to arc length,
-    ``phi`` the (unwrapped) tangent angle and ``w_left, w_right`` the half widths. Between grid
-    points, position and tangent are cubic Hermite interpolants of these arrays.
-    """
-
-    theta: np.ndarray
-    x: np.ndarray
-    y: np.ndarray
-    dx: np.ndarray
-    dy: np.ndarray
-    ddx: np.ndarray
-    ddy: np.ndarray
-    phi: np.ndarray
-    w_left: np.ndarray
-    w_right: np.ndarray
-    length: float
-
-    @classmethod
-    def from_export(cls, d: dict, half_width: float | None = None) -> "ReferencePath":
-        """Build from ``Track.export()``: the arrays above under their names, ``length`` optional.
-
-        ``half_width`` replaces both widths by one constant (the paper scenario's 4 m).
-        """
-        arrays = {k: np.asarray(d[k], dtype=float) for k in
-                  ("theta", "x", "y", "dx", "dy", "ddx", "ddy", "phi", "w_left", "w_right")}
-        theta = arrays["theta"]
-        if half_width is not None:
-            arrays["w_left"] = arrays["w_right"] = np.full(theta.size, float(half_width))
-        length = float(d["length"]) if "length" in d else float(theta[1] - theta[0]) * theta.size
-        return cls(length=length, **arrays)
-
-    @property
-    def ds(self) -> float:
-        return self.length / self.theta.size
-
-    def _cell(self, theta):
-        s = np.mod(np.asarray(theta, dtype=float), self.length) / self.ds
-        i0 = np.minimum(np.floor(s).astype(int), self.theta.size - 1)
-        return i0, (i0 + 1) % self.theta.size, s - i0
-
-    @cached_property
-    def _table(self):
-        """(x, y, dx, dy) and their slopes per grid cell, stacked for one gather per call."""
-        return (np.stack([self.x, self.y, self.dx, self.dy]),
-                self.ds * np.stack([self.dx, self.dy, self.ddx, self.ddy]))
-
-    def _curve(self, cell):
-        """Cubic Hermite interpolation of ``(x, y, dx, dy)`` in the cells ``cell``."""
-        i0, i1, t = cell
-        val, slope = self._table
-        t2 = t * t
-        t3 = t2 * t
-        return ((2 * t3 - 3 * t2 + 1) * val[:, i0] + (t3 - 2 * t2 + t) * slope[:, i0]
-                + (3 * t2 - 2 * t3) * val[:, i1] + (t3 - t2) * slope[:, i1])
-
-    def _lerp(self, p, cell):
-        i0, i1, t = cell
-        return (1 - t) * p[i0] + t * p[i1]
-
-    def sample(self, values: np.ndarray, theta):
-        """Linear interpolation at ``theta`` of an array given on the grid."""
-        return self._lerp(values, self._cell(theta))
-
-    def evaluate(self, theta):
-        """Position ``xc, yc``, unit tangent ``cos Phi, sin Phi`` and half widths at ``theta``."""
-        cell = self._cell(theta)
-        xc, yc, tx, ty = self._curve(cell)
-        norm = np.hypot(tx, ty)
-        wl, wr = self._lerp(self.w_left, cell), self._lerp(self.w_right, cell)
-        return xc, yc, tx / norm, ty / norm, wl, wr
-
-    def pose(self, theta: float) -> tuple[float, float, float]:
-        """Centre-line point and tangent angle at ``theta``, for placing the car on the line."""
-        xc, yc, cphi, sphi, _, _ = self.evaluate(theta)
-        return float(xc), float(yc), float(np.arctan2(sphi, cphi))
-
-    def project(self, X: float, Y: float, theta_guess: float, window=(-5.0, 25.0)) -> float:
-        """Progress of the centre-line point nearest to ``(X, Y)``, searched near ``theta_guess``.
-
-        A scan of the grid points in ``theta_guess + window`` finds the basin (a local search, as
-        SPEC §2 asks: the global nearest point may lie on another part of the track); Newton steps
-        on the squared distance refine it. Returns a value in ``[0, length)``.
-        """
-        cand = theta_guess + np.arange(window[0], window[1], self.ds)
-        i0 = self._cell(cand)[0]
-        th = cand[np.argmin((self.x[i0] - X) ** 2 + (self.y[i0] - Y) ** 2)]
-        return float(np.mod(self._newton(X, Y, th, self.ds, 3), self.length))
-
-    def refine(self, X, Y, theta) -> np.ndarray:
-        """Nearest-point progress of points ``(X, Y)`` a few metres from their guesses ``theta``
-        (vectorised; the result is not wrapped to one lap)."""
-        return self._newton(np.asarray(X), np.asarray(Y), np.asarray(theta, dtype=float), 2.0, 2)
-
-    def _newton(self, X, Y, th, max_step: float, iterations: int):
-        """Newton steps on the squared distance, each clipped to ``max_step`` metres."""
-        for _ in range(iterations):
-            cell = self._cell(th)
-            xc, yc, tx, ty = self._curve(cell)
-            ex, ey = xc - X, yc - Y
-            hess = (tx * tx + ty * ty + ex * self._lerp(self.ddx, cell)
-                    + ey * self._lerp(self.ddy, cell))
-            th = th - np.clip((ex * tx + ey * ty) / np.maximum(hess, 1e-3), -max_step, max_step)
-        return th
-
-    def braking_speed(self, a_lat: float, a_brake: float, v_cap: float) -> np.ndarray:
-        """Highest speed at each grid point from which every later corner can still be taken.
-
-        Corner speed ``sqrt(a_lat / |kappa|)`` (capped at ``v_cap``), propagated backwards at the
-        deceleration ``a_brake``: ``v_i^2 = min_{j >= i} (v_j^2 + 2 a_brake (s_j - s_i))``, a
-        reversed running minimum over two laps so that the wrap-around is included.
-        """
-        kappa = np.abs(self.dx * self.ddy - self.dy * self.ddx)
-        v2 = np.minimum(a_lat / np.maximum(kappa, 1e-9), v_cap**2)
-        s = np.concatenate([self.theta, self.theta + self.length])
-        c = np.tile(v2, 2) + 2 * a_brake * s
-        v2_safe = np.minimum.accumulate(c[::-1])[::-1] - 2 * a_brake * s
-        return np.sqrt(v2_safe[: self.theta.size])
 
 
 @dataclass(frozen=True)
@@ -267,7 +112,7 @@ class MPCCConfig:
     speed_slack: tuple[float, float] = (1e5, 1e4)
     tyre_slack: tuple[float, float] = (1e6, 1e7)  # per rad of slip beyond the limit
     slip_factor: float = 1.0  # slip angles limited to this share of the tyre's peak slip
-    compiled: bool = True  # C code of the NLP, compiled once and cached (see _compiled_library)
+    compiled: bool = True  # C code of the NLP, compiled once and cached (admpcc.mpcc_nlp)
     max_iter: int = 100
     tol: float = 1e-3  # on the scaled problem; 1e-4 gives the same laps with more iterations
     cost_scale: float = 1e-3  # brings the cost (about 1e5 per horizon) near unit size
@@ -316,86 +161,31 @@ class MPCC:
 
     # -- NLP ----------------------------------------------------------------------------------
     def _build(self) -> None:
-        c, n, m = self.config, self.config.T_h, self.params.m
-        # MX with one SX stage model: the generated code holds a single copy of the stage
-        # derivatives instead of T_h expanded ones, which keeps compilation short.
-        z = [ca.MX.sym(f"z{i}", NZ) for i in range(n + 1)]
-        w = [ca.MX.sym(f"w{i}", NW if i < n else NEND) for i in range(n + 1)]
-        x0p, th0p, qp = ca.MX.sym("x0", NX), ca.MX.sym("theta0"), ca.MX.sym("q", 3)
-        etap, wp, vlim = ca.MX.sym("eta", 7), ca.MX.sym("weights", 8), ca.MX.sym("v_lim")
-        refp = ca.MX.sym("ref", NREF, n + 1)
-        r_dd, r_acc, s_l1, s_l2, v_l1, v_l2, t_l1, t_l2 = (wp[j] for j in range(8))
-        p_ = self.params
-        # Slip angle of the peak of D sin(C atan(B alpha)), times slip_factor.
-        peak_r = c.slip_factor * ca.tan(np.pi / (2 * etap[1])) / etap[2]
-        peak_f = c.slip_factor * ca.tan(np.pi / (2 * etap[4])) / etap[5]
-        cost, g, lbg, ubg, ng = 0, [], [], [], []
-        for i in range(n + 1):
-            xi, th = z[i][:NX], z[i][NX]
-            xc, yc, cphi, sphi, thbar, wl, wr = (refp[j, i] for j in range(NREF))
-            e_c = sphi * (xi[0] - xc) - cphi * (xi[1] - yc)
-            e_l = -cphi * (xi[0] - xc) - sphi * (xi[1] - yc) + (th - thbar)
-            s, s_t = (w[i][3], w[i][4]) if i < n else (w[i][0], w[i][2])
-            cost += qp[0] * e_c**2 + qp[1] * e_l**2 + s_l1 * s + s_l2 * s**2
-            cost += t_l1 * s_t + t_l2 * s_t**2
-            if i < n:
-                dd, acc, v = w[i][0], w[i][1], w[i][2]
-                cost += -qp[2] * v + r_dd * dd**2 + r_acc * acc**2
-                x_next = self._model.step(xi, ca.vertcat(dd, m * acc), etap)
-                g.append(z[i + 1] - ca.vertcat(x_next, th + c.dt * v))
-                lbg += [0.0] * NZ
-                ubg += [0.0] * NZ
-            if i == 0:
-                rows = [(xi - x0p, 0.0, 0.0), (th - th0p, 0.0, 0.0)]
-            else:
-                # Slip angles as in admpcc.model; beyond the peak a tyre gives less grip, only
-                # scrub, which the plan would otherwise use as an extra brake.
-                a_f = xi[6] - ca.atan2(xi[4] + p_.lf * xi[5], xi[3])
-                a_r = ca.atan2(p_.lr * xi[5] - xi[4], xi[3])
-                rows = [(e_c - s - wr, -np.inf, -c.boundary_margin),
-                        (-e_c - s - wl, -np.inf, -c.boundary_margin),
-                        (ca.vertcat(a_f, -a_f) - s_t - peak_f, -np.inf, 0.0),
-                        (ca.vertcat(a_r, -a_r) - s_t - peak_r, -np.inf, 0.0)]
-            if i == n:
-                # Viability of the end state, which a 1 s horizon cannot see past: slow enough to
-                # brake for every corner ahead, and not heading into an edge (its lateral
-                # position extrapolated by terminal_lookahead seconds stays on the track).
-                s_v = w[i][1]
-                cost += v_l1 * s_v + v_l2 * s_v**2
-                dpsi = xi[2] - ca.atan2(sphi, cphi)
-                e_look = e_c - c.terminal_lookahead * (xi[3] * ca.sin(dpsi) + xi[4] * ca.cos(dpsi))
-                rows += [(xi[3] - s_v - vlim, -np.inf, 0.0),
-                         (e_look - s - wr, -np.inf, -c.boundary_margin),
-                         (-e_look - s - wl, -np.inf, -c.boundary_margin)]
-            for expr, lo, hi in rows:
-                g.append(expr)
-                lbg += [lo] * expr.numel()
-                ubg += [hi] * expr.numel()
-            ng.append(sum(expr.numel() for expr, _, _ in rows))
-        self._lbg, self._ubg = np.array(lbg), np.array(ubg)
+        c, n = self.config, self.config.T_h
+        stages = StageNLP(c, self.params, self._model.step)
+        self._lbg, self._ubg = stages.lbg, stages.ubg
         self._lbx, self._ubx = self._variable_bounds()
         self._weights = np.array([c.r_ddelta, c.r_accel, *c.edge_slack, *c.speed_slack,
                                   *c.tyre_slack])
-        nlp = {"x": ca.vertcat(*[ca.vertcat(z[i], w[i]) for i in range(n + 1)]),
-               "p": ca.vertcat(x0p, th0p, qp, etap, wp, vlim, ca.vec(refp)),
-               "f": c.cost_scale * cost, "g": ca.vertcat(*g)}
-        self._nlp = nlp
+        self._nlp = {"x": stages.x, "p": stages.p, "f": stages.f, "g": stages.g}
         opts = {"print_time": False, "calc_lam_p": False}
         if c.solver == "fatrop":
             opts.update(structure_detection="manual", N=n, nx=[NZ] * (n + 1),
-                        nu=[NW] * n + [NEND], ng=ng,
-                        # A warm-started problem is near its solution: a smaller initial
-                        # barrier saves about one iteration in ten and the long tails.
+                        nu=[NW] * n + [NEND], ng=stages.path_rows,
+                        # Warm-start settings: see "What makes FATROP fast" above.
                         fatrop={"print_level": 0, "max_iter": c.max_iter, "tol": c.tol,
-                                "mu_init": 1e-2})
+                                "mu_init": 1e-3, "bound_push": 1e-5, "bound_frac": 1e-5,
+                                "mu_linear_decrease_factor": 0.1})
         elif c.solver == "ipopt":
             opts["ipopt"] = {"print_level": 0, "sb": "yes", "max_iter": c.max_iter,
                              "tol": c.tol, "linear_solver": "mumps"}
         else:
             raise ValueError(f"unknown solver {c.solver!r}")
-        solver = ca.nlpsol("mpcc", c.solver, nlp, {**opts, "expand": not c.compiled})
+        solver = ca.nlpsol("mpcc", c.solver, self._nlp, {**opts, "expand": not c.compiled})
         if c.compiled:
-            solver = ca.nlpsol("mpcc", c.solver, _compiled_library(solver), opts)
+            own = {k: solver.get_function(k) for k in ("nlp_jac_g", "nlp_hess_l")}
+            faster = stages.fatrop_functions(own) if c.solver == "fatrop" else None
+            solver = ca.nlpsol("mpcc", c.solver, compiled_library(solver, faster), opts)
         self._solver = solver
 
     def _variable_bounds(self):
