@@ -144,6 +144,7 @@ def _not_found_message(name: str, folders: list[tuple[Path, str]]) -> str:
     known = sorted({entry.name for entry in list_tracks()} | set(TUM_SHA256))
     close = difflib.get_close_matches(name, known, n=3, cutoff=0.6)
     close += [k for k in known if k.lower() == name.lower() and k not in close]
+    close = [k for k in close if k != name]  # the database's own name: the fetch line says it
     if close:
         lines.append(f"did you mean: {', '.join(close)}?")
     if name in TUM_SHA256:
