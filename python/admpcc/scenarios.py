@@ -330,6 +330,9 @@ def _read_toml(path: Path) -> dict:
 # -- built-ins -------------------------------------------------------------------------------------
 
 _PAPER = {"track": "Oschersleben", "scale": 0.25, "half_width": 4.0, "dt": 0.05}
+# SPEC §4's MHE defaults (T, c, sigma) for one surface and for several.
+_MHE_SINGLE = {"controller": {"mhe": {"T": 10, "c": 0.8, "sigma": 1.0}}}
+_MHE_MULTI = {"controller": {"mhe": {"T": 5, "c": 0.6, "sigma": 0.2}}}
 
 #: The built-in scenarios as TOML-shaped documents, validated by the same parser as files.
 BUILTIN_SCENARIOS: dict[str, dict] = {
@@ -339,14 +342,14 @@ BUILTIN_SCENARIOS: dict[str, dict] = {
         "vx0": 8.0,
         "laps": 1,
         "surface": {"mu": 1.2},
-        "controller": {"mhe": {"T": 10, "c": 0.8, "sigma": 1.0}},
+        **_MHE_SINGLE,
     },
     "kart-multi": {
         "description": "One lap of the kart track with its default slippery zones",
         "track": "kart",
         "vx0": 8.0,
         "laps": 1,
-        "controller": {"mhe": {"T": 5, "c": 0.6, "sigma": 0.2}},
+        **_MHE_MULTI,
     },
     "single-surface": {
         **_PAPER,
@@ -354,7 +357,7 @@ BUILTIN_SCENARIOS: dict[str, dict] = {
         "vx0": 10.0,
         "laps": 10,
         "surface": {"mu": 1.2},
-        "controller": {"mhe": {"T": 10, "c": 0.8, "sigma": 1.0}},
+        **_MHE_SINGLE,
     },
     "multi-surface": {
         **_PAPER,
@@ -368,7 +371,7 @@ BUILTIN_SCENARIOS: dict[str, dict] = {
                 {"start_m": 750.0, "end_m": 850.0, "mu": 0.70},
             ],
         },
-        "controller": {"mhe": {"T": 5, "c": 0.6, "sigma": 0.2}},
+        **_MHE_MULTI,
     },
 }
 
