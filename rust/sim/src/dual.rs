@@ -14,27 +14,23 @@ pub trait Scalar: Real {
     fn atan(self) -> Self;
 }
 
-impl Scalar for f64 {
-    #[inline(always)]
-    fn sin_cos(self) -> (Self, Self) {
-        math::sin_cos(self)
-    }
-    #[inline(always)]
-    fn atan(self) -> Self {
-        math::atan(self)
-    }
+/// `f64` and `Lanes<L>` take the branch-free kernels of `math` as they are.
+macro_rules! scalar_via_math {
+    ([$($generics:tt)*] $t:ty) => {
+        impl<$($generics)*> Scalar for $t {
+            #[inline(always)]
+            fn sin_cos(self) -> (Self, Self) {
+                math::sin_cos(self)
+            }
+            #[inline(always)]
+            fn atan(self) -> Self {
+                math::atan(self)
+            }
+        }
+    };
 }
-
-impl<const L: usize> Scalar for Lanes<L> {
-    #[inline(always)]
-    fn sin_cos(self) -> (Self, Self) {
-        math::sin_cos(self)
-    }
-    #[inline(always)]
-    fn atan(self) -> Self {
-        math::atan(self)
-    }
-}
+scalar_via_math!([] f64);
+scalar_via_math!([const L: usize] Lanes<L>);
 
 /// `v + sum_i d[i] e_i`, with `e_i` infinitesimal directions.
 #[derive(Clone, Copy, Debug)]
