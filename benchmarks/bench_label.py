@@ -19,7 +19,8 @@ import time
 
 import numpy as np
 
-from admpcc.diff_mpcc import H_DEFAULT, lap_states, paper_setup
+from admpcc.diff_check import lap_states, paper_setup
+from admpcc.diff_mpcc import H_DEFAULT
 from admpcc.sensitivity import NewtonFailure, SingularKKT
 from admpcc.vehicle import eta_from_mu
 

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from admpcc import Sim, SurfaceMap
-from admpcc.diff_mpcc import FD_STEP_LOSS, Q0, DiffMPCC, stage_cost
+from admpcc.diff_check import FD_STEP_LOSS
+from admpcc.diff_mpcc import Q0, DiffMPCC, stage_cost
 from admpcc.model import eta_from_mu
 from admpcc.mpcc import MPCC, MPCCConfig, ReferencePath
 

@@ -79,14 +79,14 @@ def _cmd_mhe(args) -> int:
 
 
 def _cmd_diff(args) -> int:
-    from . import diff_mpcc
+    from . import diff_check
 
     if args.diff_cmd == "check":
-        result = diff_mpcc.check(json=args.json)
-        print(json.dumps(result, indent=2) if args.json else diff_mpcc.format_check(result))
+        result = diff_check.check(json=args.json)
+        print(json.dumps(result, indent=2) if args.json else diff_check.format_check(result))
         return 0 if result["passed"] else 1
-    result = diff_mpcc.optimize_at(mu=args.mu, theta=args.theta, H=args.H, n_iter=args.iters)
-    print(diff_mpcc.format_optimization(result))
+    result = diff_check.optimize_at(mu=args.mu, theta=args.theta, H=args.H, n_iter=args.iters)
+    print(diff_check.format_optimization(result))
     return 0
 
 

@@ -26,13 +26,13 @@ with ``z_prev`` the solution of ``P_{j-1}`` (or the MPCC's). Its optimality cond
 so ``K`` reuses the MPCC's compiled derivative code; only ``dr/dp`` is built here (a small SX
 Function: ``eta``, the expensive part of the dynamics, is not differentiated).
 
-Solve: Newton's method on ``r`` (primal-dual steps, fraction-to-boundary rule, backtracking on
-``|r|`` or an l1 merit; see :meth:`SmoothedMPCC._newton`) from a warm start; where it fails
-(tyre and look-ahead curvature make the MPCC nonconvex along late steering inputs), IPOPT on
-``P_j`` from the same start. It stops at ``|r|_inf <= tol`` or, when no longer converging, at
-the rounding level of ``r``: the exact penalties of the soft rows (multipliers up to ``1e4``
-in ``f``) put active rows ``eps1 / 1e4 = 1e-9`` from their bounds, where ``r`` is known only to
-``1e-5``-``1e-3``.
+Solve: Newton's method on the primal-dual conditions with slacks (:mod:`admpcc.interior`)
+from a warm start moved inside (:meth:`SmoothedMPCC._interior`); where it fails, the same with
+a barrier continuation from ``MU0``, then IPOPT on ``P_j`` from the same start (tyre and
+look-ahead curvature make the MPCC nonconvex along late steering inputs). It stops at
+``|r|_inf <= tol`` or at the rounding level of ``r``. Both continuation and IPOPT were
+measured on 8 stages (MPCC starts at weights Algorithm 1 reached) where Newton's method failed:
+the continuation solved all 8 in 22-55 iterations (0.18 s in all), IPOPT in 53-86 (2.1 s).
 
 Linear algebra (fixed sparsity pattern, equilibrated sparse QR, Remark 1's check of a singular
 or ill-conditioned ``K``, which raises :class:`SingularKKT`): :mod:`admpcc.kkt`.
@@ -53,27 +53,13 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .kkt import Buffered, KKTMatrix, SingularKKT, csc, entries
+from .interior import PUSH, InteriorPoint, NewtonFailure
+from .kkt import Buffered, KKTMatrix, SingularKKT, csc, entries  # noqa: F401 (SingularKKT: solve's error)
 
 EPS1 = 1e-5
 EPS2 = 1e-6
+MU0, MU0_ITER = 1e-3, 100  # barrier continuation tried when Newton's method fails (_newton)
 N_DIR = 11  # parameter directions of the sensitivities: q (3), x0 (7), theta0 (1)
-_TAU = 0.999  # fraction to the boundary a step may use
-_PUSH = 1e-9  # relative distance to a bound under which a start is moved inside
-_KAPPA = 1e6  # how far the primal-dual beta may stray from the primal barrier's eps1 / -h_in
-# Newton stops short of tol when it cannot reduce |r| any more and |r| is below its rounding
-# level (``_evaluate``'s "noise", at least _STALL): the distance d = b - g of a row is known to
-# eps_mach (|g| + |b|), so its barrier term eps1 / d to eps1 eps_mach (|g| + |b|) / d^2. An edge
-# row held by its exact penalty (multiplier 1e4 in f, d = 1e-9 m, |g| ~ 1 m) is known to 1e-3
-# (the estimate allows 100 roundings: the terms of r are sums of many, and floors of 30 times a
-# single rounding were measured).
-_STALL = 1e-5
-
-
-class NewtonFailure(RuntimeError):
-    """Newton's method on ``P_j`` did not converge (or found no interior start)."""
-
-
 @dataclass
 class PjSolution:
     """A solution of ``P_j``: ``z``, equality multipliers ``lam`` and barrier multipliers
@@ -101,14 +87,7 @@ class PjSolution:
     sensitivity_s: float = 0.0
 
 
-def _step_to_boundary(value: np.ndarray, change: np.ndarray) -> float:
-    """Largest step in (0, 1] along ``change`` keeping each positive ``value`` above ``1 - _TAU``
-    of itself (the fraction-to-boundary rule)."""
-    shrink = change < 0
-    return float(min(1.0, _TAU * np.min(value[shrink] / -change[shrink], initial=np.inf)))
-
-
-class SmoothedMPCC:
+class SmoothedMPCC(InteriorPoint):
     """``P_j`` for one :class:`admpcc.mpcc.MPCC`: Newton solve and IFT sensitivities."""
 
     def __init__(self, mpcc, eps1: float = EPS1, eps2: float = EPS2):
@@ -134,7 +113,8 @@ class SmoothedMPCC:
         self.kkt = KKTMatrix(jac_sp, hess.sparsity_out(hess.n_out() - 1), self._eq, self._rows,
                              self._xb, eps2, N_DIR + 1)
         self._J = csc(jac_sp)
-        self._J_eq = self._J[self._eq]
+        self._JT = self._J.T  # shares the nonzeros
+        self.ng = jac_sp.size1()
         self._slacks(jac_sp, lbx, ubx)
         self._build_symbolic(nlp, (lbg, ubg, lbx, ubx))
 
@@ -172,64 +152,17 @@ class SmoothedMPCC:
                                        "acceptable_tol": 1e-6, "acceptable_iter": 5,
                                        "nlp_scaling_method": "none", "linear_solver": "mumps"}})
 
-    # -- evaluation ---------------------------------------------------------------------------
-    def _distances(self, z, g) -> np.ndarray:
-        return self._sign * (np.concatenate([g[self._rows], z[self._xb]]) - self._bound)
-
-    def _evaluate(self, w: np.ndarray, p: np.ndarray, zc: np.ndarray):
-        """Residual, merit terms and what ``K`` needs at ``w``; ``None`` if ``w`` is not strictly
-        interior."""
-        z, lam = w[: self.nz], w[self.nz:]
-        g, jnz = self._jac_g(z, p)
-        d = self._distances(z, g)
-        if not (np.all(d > 0) and np.all(np.isfinite(jnz))):
-            return None
-        weight = -self._sign * self.eps1 / d  # barrier gradient = sum weight_i grad(g or z)_i
-        lam_g = np.zeros(g.size)
-        np.add.at(lam_g, self._rows, weight[: self.n_in])
-        self._J.data[:] = jnz
-        grad = (self._grad_f(z, p)[0] + self._J.T @ lam_g + self.eps2 * (z - zc)
-                + np.bincount(self._xb, weights=weight[self.n_in:], minlength=self.nz))
-        lam_g[self._eq] = lam
-        hnz = self._hess_l(z, p, 1.0, lam_g)[-1]
-        self._J_eq.data[:] = jnz[self.kkt.jeq]
-        h_eq = g[self._eq] - self._eq_rhs
-        r = np.concatenate([grad + self._J_eq.T @ lam, h_eq])
-        phi = self._f(z, p)[0][0] + self.eps2 / 2 * np.dot(z - zc, z - zc) - self.eps1 * np.log(d).sum()
-        if not (np.all(np.isfinite(r)) and np.isfinite(phi)):
-            return None
-        value = np.concatenate([g[self._rows], z[self._xb]])
-        spread = 100 * 2.2e-16 * self.eps1 * (np.abs(value) + np.abs(self._bound)) / d**2
-        on_g = np.zeros(g.size)
-        np.add.at(on_g, self._rows, spread[: self.n_in])
-        self._J.data[:] = np.abs(jnz)
-        noise = self._J.T @ on_g + np.bincount(self._xb, weights=spread[self.n_in:], minlength=self.nz)
-        return {"r": r, "jnz": jnz, "hnz": hnz, "d": d, "norm": np.linalg.norm(r), "phi": phi,
-                "grad_phi": grad, "infeas": np.abs(h_eq).sum(),
-                "noise": max(_STALL, float(noise.max()))}
-
-    def _solve(self, pt: dict, sigma: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-        """``K^-1 rhs`` at the point ``pt`` with barrier weights ``sigma`` (``eps1 / d^2`` in the
-        exact ``K``)."""
-        self.kkt.assemble(pt["hnz"], pt["jnz"], sigma)
-        return self.kkt.solve(rhs)
-
-    def _distance_change(self, pt: dict, dz: np.ndarray) -> np.ndarray:
-        """Change of the distances along ``dz``, linearised (exact for bounds and linear rows)."""
-        self._J.data[:] = pt["jnz"]
-        return self._sign * np.concatenate([(self._J @ dz)[self._rows], dz[self._xb]])
-
-    # -- Newton's method ----------------------------------------------------------------------
+    # -- start and fallback ----------------------------------------------------------------
     def _interior(self, z: np.ndarray, p: np.ndarray, beta) -> np.ndarray:
-        """``z`` moved strictly inside. Without ``beta``: each inequality closer than ``_PUSH``
+        """``z`` moved strictly inside. Without ``beta``: each inequality closer than ``PUSH``
         (relative) goes to that distance. With the barrier multipliers ``beta`` of the solution
         ``z`` came from: each one closer than half its distance there (``eps1 / beta``) goes
         back to it. Variables by clipping, rows of ``g`` by raising their slack (parameter
         changes move the rows, not the slacks)."""
         if beta is None:
-            target = near = _PUSH * self._scale
+            target = near = PUSH * self._scale
         else:
-            target = np.maximum(self.eps1 / beta, _PUSH * self._scale)
+            target = np.maximum(self.eps1 / beta, PUSH * self._scale)
             near = 0.5 * target
         z = z.copy()
         n_in = self.n_in
@@ -247,76 +180,18 @@ class SmoothedMPCC:
             raise_by[self._jcol[a]] = max(raise_by[self._jcol[a]], (target[k] - d[k]) / coef)
         return z + raise_by
 
-    def _newton(self, w, p, zc, tol: float, max_iter: int, dual=None):
-        """Newton's method on ``r(w; p) = 0`` (a fixed-barrier interior-point method); returns
-        the solution, its evaluation and the number of iterations.
-
-        Primal-dual steps: the barrier multipliers ``beta`` are iterated on their own (linearised
-        eq. 10c, own fraction-to-boundary step) and enter the step's matrix as ``beta / -h_in``
-        instead of ``eps1 / h_in^2``. From a start off the central path (an active row of the
-        MPCC's solution sits at a distance set by the MPCC's own barrier) a primal step is cut
-        by the fraction-to-boundary rule for many iterations; the primal-dual one corrects
-        ``beta`` first. When it is not accepted the primal step (``beta = eps1 / -h_in``) is
-        tried. A step is accepted by backtracking when it decreases ``|r|`` or the merit
-        ``barrier objective + nu |h_eq|_1`` (``nu`` above the multipliers) enough (Armijo).
-        """
-        pt = self._evaluate(w, p, zc)
-        if pt is None:
-            raise NewtonFailure("the start is not strictly interior")
-        beta = self.eps1 / pt["d"] if dual is None else np.maximum(dual, self.eps1 / pt["d"])
-        nu, last = 0.0, np.inf
-        for it in range(max_iter + 1):
-            r_inf = np.max(np.abs(pt["r"]))
-            # Converged; or at the residual's rounding level, where convergence stops.
-            if r_inf <= tol or (r_inf <= pt["noise"] and pt["norm"] > 0.5 * last):
-                return w, pt, it
-            if it == max_iter:
-                break
-            for b in (beta, self.eps1 / pt["d"]):
-                dw = -self._solve(pt, b / pt["d"], pt["r"])
-                if not np.all(np.isfinite(dw)):
-                    raise SingularKKT("KKT matrix is singular: non-finite Newton step")
-                dd = self._distance_change(pt, dw[: self.nz])
-                nu = max(nu, 1.1 * np.max(np.abs(w[self.nz:] + dw[self.nz:])) + 1.0)
-                step = self._line_search(w, pt, p, zc, dw, dd, nu)
-                if step is not None:
-                    break
-            if step is None:
-                if r_inf <= pt["noise"]:
-                    return w, pt, it
-                break
-            alpha, trial = step
-            dbeta = self.eps1 / pt["d"] - b - b / pt["d"] * dd
-            beta = b + _step_to_boundary(b, dbeta) * dbeta
-            beta = np.clip(beta, self.eps1 / (_KAPPA * trial["d"]), _KAPPA * self.eps1 / trial["d"])
-            last, w, pt = pt["norm"], w + alpha * dw, trial
-        raise NewtonFailure(f"no convergence in {it} iterations, |r|_inf {np.max(np.abs(pt['r'])):.2e}")
-
-    def _ipopt(self, w, p, zc):
-        """``P_j`` by IPOPT from ``w``; the solution as :meth:`_newton` returns it."""
-        sol = self._fallback(x0=w[: self.nz], lam_g0=w[self.nz:], p=np.concatenate([p, zc]),
+    def _ipopt(self, z, lam, p, zc, beta):
+        """``P_j`` by IPOPT from ``z`` moved inside (:meth:`_interior`); as :meth:`_newton` returns."""
+        sol = self._fallback(x0=z, lam_g0=lam, p=np.concatenate([p, zc]),
                              lbg=0.0, ubg=0.0)
         stats = self._fallback.stats()
-        w = np.concatenate([sol["x"].full().ravel(), sol["lam_g"].full().ravel()])
-        pt = self._evaluate(w, p, zc)
+        z, lam = sol["x"].full().ravel(), sol["lam_g"].full().ravel()
+        pt = self._evaluate(z, p, zc)
+        ex = None if pt is None else self._exact(pt, lam)
         # Judged by r itself: IPOPT's own test may miss its tolerance at the rounding level.
-        if pt is None or np.max(np.abs(pt["r"])) > pt["noise"]:
+        if ex is None or ex["inf"] > ex["noise"]:
             raise NewtonFailure(f"P_j unsolved (Newton, then IPOPT: {stats['return_status']})")
-        return w, pt, stats["iter_count"]
-
-    def _line_search(self, w, pt: dict, p, zc, dw, dd, nu: float):
-        """Backtracking from the fraction-to-boundary step: ``(alpha, evaluation)`` or ``None``."""
-        slope = pt["grad_phi"] @ dw[: self.nz] - nu * pt["infeas"]
-        merit = pt["phi"] + nu * pt["infeas"]
-        longest = alpha = _step_to_boundary(pt["d"], dd)
-        while alpha >= 1e-8 * longest:
-            trial = self._evaluate(w + alpha * dw, p, zc)
-            if trial is not None and (
-                    trial["norm"] <= (1 - 1e-4 * alpha) * pt["norm"]
-                    or (slope < 0 and trial["phi"] + nu * trial["infeas"] <= merit + 1e-4 * alpha * slope)):
-                return alpha, trial
-            alpha /= 2
-        return None
+        return z, lam, pt, ex, stats["iter_count"]
 
     # -- the smoothed policy and its sensitivities ---------------------------------------------
     def multipliers(self, lam_x: np.ndarray, lam_g: np.ndarray):
@@ -326,7 +201,7 @@ class SmoothedMPCC:
 
     def solve(self, x0, theta0: float, q, eta, z_prev: np.ndarray, *, start=None, lam=None,
               beta=None, dual=None, tol: float = 1e-8, max_iter: int = 40,
-              sensitivities: bool = True) -> PjSolution:
+              sensitivities: bool = True, fallback: bool = True) -> PjSolution:
         """Solve ``P_j`` at ``(x0, theta0, q, eta)`` with proximal centre ``z_prev``.
 
         The reference is linearised along ``z_prev`` (as :meth:`MPCC.solve` does along its warm
@@ -336,8 +211,10 @@ class SmoothedMPCC:
         start comes from (its distances to the bounds are restored, :meth:`_interior`) or the
         solver's ``dual`` multipliers of the MPCC solution it is (:meth:`multipliers`), which
         start the primal-dual iteration. ``tol`` bounds ``|r|_inf``; if Newton's method fails,
-        IPOPT solves ``P_j`` from the same start (``fallback`` True). With ``sensitivities`` the
-        result carries ``dz/dq``, ``dz/dx0`` and ``dz/dtheta0`` by the implicit function theorem.
+        the continuation, then IPOPT solve ``P_j`` from the same start (unless ``fallback`` is
+        False: then the ``NewtonFailure`` is raised; the result's ``fallback`` tells IPOPT
+        solved it). With ``sensitivities`` the result carries ``dz/dq``, ``dz/dx0`` and
+        ``dz/dtheta0`` by the implicit function theorem.
         """
         t0 = time.perf_counter()
         z_prev = np.asarray(z_prev, dtype=float)
@@ -346,23 +223,29 @@ class SmoothedMPCC:
         z = np.array(z_prev if start is None else start, dtype=float)
         z[lay["x_theta"]] += theta0 - z[lay["x_theta"][0]]
         z[lay["x_state0"]] = x0
-        w = np.concatenate([self._interior(z, p, beta), np.zeros(self.neq) if lam is None else lam])
+        z = self._interior(z, p, beta)
+        lam = np.zeros(self.neq) if lam is None else np.asarray(lam, dtype=float)
+        used_ipopt = False
         try:
-            w, pt, it = self._newton(w, p, z_prev, tol, max_iter, dual)
-            fallback = False
+            z, lam, pt, ex, it = self._newton(z, lam, p, z_prev, tol, max_iter, beta, dual)
         except NewtonFailure:
-            w, pt, it = self._ipopt(w, p, z_prev)
-            fallback = True
-        sol = PjSolution(z=w[: self.nz].copy(), lam=w[self.nz:].copy(), beta=self.eps1 / pt["d"],
-                         p=p, iterations=it, residual=float(np.max(np.abs(pt["r"]))),
-                         fallback=fallback)
+            if not fallback:
+                raise
+            try:
+                z, lam, pt, ex, it = self._newton(z, lam, p, z_prev, tol, MU0_ITER, beta, dual, MU0)
+            except NewtonFailure:
+                z, lam, pt, ex, it = self._ipopt(z, lam, p, z_prev, beta)
+                used_ipopt = True
+        sol = PjSolution(z=z.copy(), lam=lam.copy(), beta=self.eps1 / pt["d"], p=p, iterations=it,
+                         residual=ex["inf"], fallback=used_ipopt)
         t1 = time.perf_counter()
         sol.solve_s = t1 - t0
         if sensitivities:
             self._rp_matrix.data[:] = self._rp(sol.z, sol.lam, p, z_prev)[0]
             dr = self._rp_matrix @ self._tangent(x0, theta0, q, eta, z_prev, p)
             rhs = np.column_stack([dr, self.kkt.probe])
-            x = self._solve(pt, self.eps1 / pt["d"] ** 2, rhs)
+            self.kkt.assemble(self._hess_l(z, p, 1.0, ex["on_g"])[-1], pt["jnz"], self.eps1 / pt["d"] ** 2)
+            x = self.kkt.solve(rhs)
             sol.condition = self.kkt.check(rhs, x)
             sol.dz, sol.dlam = -x[: self.nz, :N_DIR], -x[self.nz:, :N_DIR]
             sol.sensitivity_s = time.perf_counter() - t1
