@@ -23,13 +23,15 @@ Gradient (SPEC §5: the total derivative). With ``X_q = dx̄/dq`` (7 x 3), ``Θ_
 Proximal centres: the first rollout solves the MPCC at every stage and takes its solution (and
 multipliers, for the start) as ``z_prev``; a later rollout takes the ``P_j`` solutions of the
 last accepted one, stage by stage, and starts from their first-order prediction
-``z + dz/dp Δp`` (``Δp``: the change of ``q, x̄_i, θ̄_i``). In Algorithm 1 (``recentre``) a
-stage where that fails within ``RECENTRE_AFTER`` Newton iterations, and every later stage of
-the rollout, is centred at the MPCC's solution as in a first rollout (the MPCC warm-started
-along the loop): the closed loop has drifted from the one the centres came from, and without
-this the rollout was lost (IPOPT fallbacks of 0.3-0.9 s, then a failed solve, seen on most
-candidates). The gradient stays exact: each stage's centre is held fixed either way. The
-finite-difference checks do not re-centre, so that ``l(q)`` is one smooth function there.
+``z + shift + dz/dp Δp`` (``shift``: the change from re-centring ``P_j`` at its own solution,
+:class:`admpcc.sensitivity.PjSolution`; ``Δp``: the change of ``q, x̄_i, θ̄_i``). In
+Algorithm 1 (``recentre``) a stage where that fails (``RECENTRE_AFTER`` Newton iterations,
+then the barrier continuation), and every later stage of the rollout, is centred at the MPCC's
+solution as in a first rollout (the MPCC warm-started along the loop): without this the
+rollout was lost (IPOPT fallbacks of 0.3-0.9 s, then a failed solve, on most candidates);
+going back to the old centres at the next stage failed 3 times as often (runs of hard stages)
+and cost a third more. The gradient stays exact: each stage's centre is held fixed either
+way. The finite-difference checks do not re-centre, so that ``l(q)`` is one smooth function.
 
 Algorithm 1 (``optimize``): projected gradient in ``log q`` on the box ``Q``:
 ``q <- Proj_Q(q exp(-gamma s / |s|_inf))``, ``s = q * dl/dq``, so ``gamma`` bounds the relative
@@ -54,7 +56,7 @@ Q0 = (1.0, 1000.0, 250.0)
 Q_LOW = np.array([0.01, 10.0, 10.0])  # the box Q: strictly positive, wide around Q0
 Q_HIGH = np.array([100.0, 1e4, 2000.0])
 GAMMA0 = 0.3  # largest change of log q per iteration (x1.35)
-RECENTRE_AFTER = 12  # Newton iterations on a stage before it is re-centred (module docstring)
+RECENTRE_AFTER = 12  # Newton iterations before the continuation and re-centring (module docstring)
 W_CONTOUR, W_LAG, W_PROGRESS = 0.01, 1.0, 400.0  # SPEC §5 stage cost
 
 
@@ -190,8 +192,9 @@ class DiffMPCC:
         start = {"lam": centre.lam, "beta": centre.beta}
         if predict is not None and centre.dz is not None:
             dp = np.concatenate([q - predict.q, x - predict.x[i], [theta - predict.theta[i]]])
-            start.update(start=centre.z + centre.dz @ dp, lam=centre.lam + centre.dlam @ dp)
-        limits = {"max_iter": RECENTRE_AFTER, "fallback": False} if recentre else {}
+            start.update(start=centre.z + centre.shift + centre.dz @ dp,
+                         lam=centre.lam + centre.lam_shift + centre.dlam @ dp)
+        limits = {"max_iter": RECENTRE_AFTER, "ipopt": False} if recentre else {}
         return self.smoothed.solve(x, theta, q, eta, centre.z, tol=tol, sensitivities=gradient,
                                    **start, **limits)
 

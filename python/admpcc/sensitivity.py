@@ -67,7 +67,9 @@ class PjSolution:
 
     ``dz`` (``len(z) x 11``, ``None`` without sensitivities) holds ``dz/dq``, ``dz/dx0`` and
     ``dz/dtheta0`` in its columns 0-2, 3-9 and 10 (``dlam`` the same for ``lam``); ``theta0``'s
-    column includes the reference linearisation's dependence on ``theta0``. ``condition``
+    column includes the reference linearisation's dependence on ``theta0``. ``shift`` (and
+    ``lam_shift``): the first-order change of the solution when ``P_j`` is centred at ``z``
+    itself (linearisation and proximal centre), the next rollout's problem. ``condition``
     estimates the condition number of the equilibrated ``K`` (``nan`` without sensitivities);
     ``fallback`` tells that IPOPT solved it, Newton's method having failed;
     ``solve_s`` and ``sensitivity_s`` are the seconds spent in Newton's method and in the IFT.
@@ -83,6 +85,8 @@ class PjSolution:
     condition: float = np.nan
     dz: np.ndarray | None = None
     dlam: np.ndarray | None = None
+    shift: np.ndarray | None = None
+    lam_shift: np.ndarray | None = None
     solve_s: float = 0.0
     sensitivity_s: float = 0.0
 
@@ -111,7 +115,7 @@ class SmoothedMPCC(InteriorPoint):
         self._jac_g, self._hess_l = Buffered(nlp["nlp_jac_g"]), Buffered(nlp["nlp_hess_l"])
         jac_sp, hess = nlp["nlp_jac_g"].sparsity_out(1), nlp["nlp_hess_l"]
         self.kkt = KKTMatrix(jac_sp, hess.sparsity_out(hess.n_out() - 1), self._eq, self._rows,
-                             self._xb, eps2, N_DIR + 1)
+                             self._xb, eps2, N_DIR + 2)
         self._J = csc(jac_sp)
         self._JT = self._J.T  # shares the nonzeros
         self.ng = jac_sp.size1()
@@ -201,7 +205,7 @@ class SmoothedMPCC(InteriorPoint):
 
     def solve(self, x0, theta0: float, q, eta, z_prev: np.ndarray, *, start=None, lam=None,
               beta=None, dual=None, tol: float = 1e-8, max_iter: int = 40,
-              sensitivities: bool = True, fallback: bool = True) -> PjSolution:
+              sensitivities: bool = True, ipopt: bool = True) -> PjSolution:
         """Solve ``P_j`` at ``(x0, theta0, q, eta)`` with proximal centre ``z_prev``.
 
         The reference is linearised along ``z_prev`` (as :meth:`MPCC.solve` does along its warm
@@ -211,8 +215,8 @@ class SmoothedMPCC(InteriorPoint):
         start comes from (its distances to the bounds are restored, :meth:`_interior`) or the
         solver's ``dual`` multipliers of the MPCC solution it is (:meth:`multipliers`), which
         start the primal-dual iteration. ``tol`` bounds ``|r|_inf``; if Newton's method fails,
-        the continuation, then IPOPT solve ``P_j`` from the same start (unless ``fallback`` is
-        False: then the ``NewtonFailure`` is raised; the result's ``fallback`` tells IPOPT
+        the continuation, then IPOPT (unless ``ipopt`` is False: then the ``NewtonFailure`` is
+        raised) solve ``P_j`` from the same start; the result's ``fallback`` tells IPOPT
         solved it). With ``sensitivities`` the result carries ``dz/dq``, ``dz/dx0`` and
         ``dz/dtheta0`` by the implicit function theorem.
         """
@@ -229,11 +233,11 @@ class SmoothedMPCC(InteriorPoint):
         try:
             z, lam, pt, ex, it = self._newton(z, lam, p, z_prev, tol, max_iter, beta, dual)
         except NewtonFailure:
-            if not fallback:
-                raise
             try:
                 z, lam, pt, ex, it = self._newton(z, lam, p, z_prev, tol, MU0_ITER, beta, dual, MU0)
             except NewtonFailure:
+                if not ipopt:
+                    raise
                 z, lam, pt, ex, it = self._ipopt(z, lam, p, z_prev, beta)
                 used_ipopt = True
         sol = PjSolution(z=z.copy(), lam=lam.copy(), beta=self.eps1 / pt["d"], p=p, iterations=it,
@@ -243,11 +247,15 @@ class SmoothedMPCC(InteriorPoint):
         if sensitivities:
             self._rp_matrix.data[:] = self._rp(sol.z, sol.lam, p, z_prev)[0]
             dr = self._rp_matrix @ self._tangent(x0, theta0, q, eta, z_prev, p)
-            rhs = np.column_stack([dr, self.kkt.probe])
+            # Re-centred at z: the linearisation moves along z, the proximal term's centre to z.
+            moved = self.mpcc.parameters(x0, theta0, q, eta, z)[self._p_cols] - p[self._p_cols]
+            shift = self._rp_matrix @ moved - np.concatenate([self.eps2 * (z - z_prev), np.zeros(self.neq)])
+            rhs = np.column_stack([dr, shift, self.kkt.probe])
             self.kkt.assemble(self._hess_l(z, p, 1.0, ex["on_g"])[-1], pt["jnz"], self.eps1 / pt["d"] ** 2)
             x = self.kkt.solve(rhs)
             sol.condition = self.kkt.check(rhs, x)
             sol.dz, sol.dlam = -x[: self.nz, :N_DIR], -x[self.nz:, :N_DIR]
+            sol.shift, sol.lam_shift = -x[: self.nz, N_DIR], -x[self.nz:, N_DIR]
             sol.sensitivity_s = time.perf_counter() - t1
         return sol
 
