@@ -35,7 +35,7 @@ from .kkt import SingularKKT
 
 _TAU = 0.999  # fraction to the boundary a step may use
 PUSH = 1e-9  # relative distance to a bound under which a start is moved inside
-_KAPPA = 1e6  # how far the primal-dual beta may stray from the primal barrier's mu / s
+_KAPPA = 1e10  # how far beta may stray from mu / s (IPOPT's kappa_Sigma; 1e6: 10 % more iterations)
 # Newton stops short of tol when it cannot reduce |r| any more and |r| is below its rounding
 # level (``_exact``'s "noise", at least _STALL): the distance d = b - g of a row is known to
 # eps_mach (|g| + |b|), so its barrier term eps1 / d to eps1 eps_mach (|g| + |b|) / d^2. An edge
