@@ -5,8 +5,9 @@ The states come from the plain MPCC driving Oschersleben x 0.25 on the Rust plan
 label and is listed under ``failed``. Per label: wall time, the share spent in NLP solves (the MPCC's
 FATROP solves of the first rollout and every ``P_j`` Newton or IPOPT solve) and in sensitivities
 (IFT, tangents, closed-loop propagation) of the rollouts that finished (the rest is rollouts
-abandoned when a ``P_j`` solve failed), Newton iterations, IPOPT fallbacks, rejected candidates,
-and ``l`` before and after.
+abandoned when a ``P_j`` solve failed), Newton iterations, IPOPT fallbacks, rollouts re-centred
+at the MPCC's solutions from some stage on (:mod:`admpcc.diff_mpcc`), rejected candidates, and
+``l`` before and after.
 
     run() -> {"seconds_per_label", "solve_fraction", "H", "iters", "labels": [...]}
 """
@@ -40,6 +41,7 @@ def run(n_states: int = 4, H: int = H_DEFAULT, n_iter: int = 10, mu: float = 1.2
         labels.append({"theta": float(theta), "vx": float(x[3]), "seconds": res.seconds,
                        "solve_s": res.solve_s, "sensitivity_s": res.sensitivity_s,
                        "newton_iterations": res.newton_iterations, "fallbacks": res.fallbacks,
+                       "recentred": res.recentred,
                        "rejected": int(len(res.accepted) - sum(res.accepted)),
                        "loss_first": finite[0], "loss_best": res.loss, "q": res.q.tolist()})
     total = sum(lab["seconds"] for lab in labels) or np.nan
@@ -51,11 +53,12 @@ def run(n_states: int = 4, H: int = H_DEFAULT, n_iter: int = 10, mu: float = 1.2
 
 def format_table(result: dict) -> str:
     lines = [f"{'theta m':>8} {'vx':>6} {'s/label':>8} {'solve s':>8} {'sens s':>7} {'Newton':>7} "
-             f"{'IPOPT':>6} {'reject':>6} {'l first':>10} {'l best':>10}  q"]
+             f"{'IPOPT':>6} {'recent':>6} {'reject':>6} {'l first':>10} {'l best':>10}  q"]
     for lab in result["labels"]:
         lines.append(f"{lab['theta']:8.1f} {lab['vx']:6.2f} {lab['seconds']:8.2f} {lab['solve_s']:8.2f} "
                      f"{lab['sensitivity_s']:7.2f} {lab['newton_iterations']:7d} {lab['fallbacks']:6d} "
-                     f"{lab['rejected']:6d} {lab['loss_first']:10.0f} {lab['loss_best']:10.0f}  "
+                     f"{lab['recentred']:6d} {lab['rejected']:6d} {lab['loss_first']:10.0f} "
+                     f"{lab['loss_best']:10.0f}  "
                      + ", ".join(f"{v:.4g}" for v in lab["q"]))
     lines.append(f"{result['seconds_per_label']:.2f} s per label (H = {result['H']}, {result['iters']} "
                  f"rollouts, mu = {result['mu']}); NLP solves {100 * result['solve_fraction']:.0f} %, "

@@ -98,7 +98,7 @@ class Rollout:
 class Optimization:
     """Algorithm 1's trace: per rollout the ``q`` evaluated, its ``l`` (``inf``: a solve failed)
     and whether it was accepted; ``q``, ``loss`` the best; times of solves and sensitivities,
-    Newton iterations and IPOPT fallbacks of the rollouts that finished."""
+    Newton iterations, IPOPT fallbacks and re-centred rollouts of the rollouts that finished."""
 
     q: np.ndarray
     loss: float
@@ -110,12 +110,14 @@ class Optimization:
     seconds: float = 0.0
     newton_iterations: int = 0
     fallbacks: int = 0
+    recentred: int = 0
 
     def add(self, rollout: "Rollout") -> None:
         self.solve_s += rollout.solve_s
         self.sensitivity_s += rollout.sensitivity_s
         self.newton_iterations += rollout.newton_iterations
         self.fallbacks += rollout.fallbacks
+        self.recentred += rollout.recentred is not None
 
 
 class DiffMPCC:

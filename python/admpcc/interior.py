@@ -111,7 +111,8 @@ class InteriorPoint:
         r = np.concatenate([grad, pt["h_eq"]])
         out = {"r": r, "norm": np.linalg.norm(r), "inf": np.max(np.abs(r)), "on_g": on_g, "noise": _STALL}
         if _STALL < out["inf"] <= _NOISE_MAX:  # the rounding level matters only there
-            spread = 100 * 2.2e-16 * self.eps1 * (np.abs(self._sign * d + self._bound) + np.abs(self._bound)) / d**2
+            value = np.abs(self._sign * d + self._bound) + np.abs(self._bound)  # |g| + |b|
+            spread = 100 * 2.2e-16 * self.eps1 * value / d**2
             noise = self._grad_d({"jnz": np.abs(pt["jnz"])}, self._sign * spread)
             out["noise"] = max(_STALL, float(noise.max()))
         return out
@@ -142,7 +143,8 @@ class InteriorPoint:
         nu, last, norm = 0.0, np.inf, self._norm(pt, lam, s, beta, mu)
         for it in range(max_iter + 1):
             ex = self._exact(pt, lam) if mu == self.eps1 else None
-            if ex is not None and (ex["inf"] <= tol or (ex["inf"] <= ex["noise"] and ex["norm"] > 0.5 * last)):
+            stalled = ex is not None and ex["inf"] <= ex["noise"] and ex["norm"] > 0.5 * last
+            if ex is not None and (ex["inf"] <= tol or stalled):
                 return z, lam, pt, ex, it
             last = np.inf if ex is None else ex["norm"]
             if it == max_iter:
@@ -194,7 +196,8 @@ class InteriorPoint:
                 t_norm = self._norm(trial, lam + alpha * dlam, s_t, beta_t, mu)
                 t_merit = (trial["f0"] - mu * np.log(s_t).sum()
                            + nu * (np.abs(trial["h_eq"]).sum() + np.abs(trial["d"] - s_t).sum()))
-                if t_norm <= (1 - 1e-4 * alpha) * norm or (slope < 0 and t_merit <= merit + 1e-4 * alpha * slope):
+                if (t_norm <= (1 - 1e-4 * alpha) * norm
+                        or (slope < 0 and t_merit <= merit + 1e-4 * alpha * slope)):
                     return alpha, trial, t_norm
             alpha /= 2
         return None
