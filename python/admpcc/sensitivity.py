@@ -32,7 +32,7 @@ a barrier continuation from ``MU0``, then IPOPT on ``P_j`` from the same start (
 look-ahead curvature make the MPCC nonconvex along late steering inputs). It stops at
 ``|r|_inf <= tol`` or at the rounding level of ``r``. Both continuation and IPOPT were
 measured on 8 stages (MPCC starts at weights Algorithm 1 reached) where Newton's method failed:
-the continuation solved all 8 in 22-55 iterations (0.18 s in all), IPOPT in 53-86 (2.1 s).
+the continuation solved all 8 in 22-55 iterations (0.18 s in all), IPOPT in 57-86 (2.1 s).
 
 Linear algebra (fixed sparsity pattern, equilibrated sparse QR, Remark 1's check of a singular
 or ill-conditioned ``K``, which raises :class:`SingularKKT`): :mod:`admpcc.kkt`.
