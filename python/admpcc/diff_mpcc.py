@@ -189,8 +189,9 @@ class DiffMPCC:
 
     def _centred(self, x, theta, q, eta, centre, predict, i, gradient, tol, recentre):
         """``P_j`` at one stage with the previous rollout's solution ``centre`` as proximal
-        centre, from its first-order prediction (module docstring); IPOPT as the fallback of
-        Newton's method unless ``recentre``."""
+        centre, from its first-order prediction (module docstring). With ``recentre`` the first
+        Newton attempt is cut at ``RECENTRE_AFTER`` iterations and IPOPT is not tried (the
+        caller re-centres instead)."""
         start = {"lam": centre.lam, "beta": centre.beta}
         if predict is not None and centre.dz is not None:
             dp = np.concatenate([q - predict.q, x - predict.x[i], [theta - predict.theta[i]]])
