@@ -8,7 +8,8 @@ from admpcc import Sim, SurfaceMap
 from admpcc.diff_check import FD_STEP_LOSS
 from admpcc.diff_mpcc import Q0, DiffMPCC, stage_cost
 from admpcc.model import eta_from_mu
-from admpcc.mpcc import MPCC, MPCCConfig, ReferencePath
+from admpcc.mpcc import MPCC, MPCCConfig
+from admpcc.reference import ReferencePath
 
 ETA = eta_from_mu(1.2)
 H = 15

@@ -5,7 +5,8 @@ import pytest
 
 from admpcc import Sim, SurfaceMap
 from admpcc.model import eta_from_mu
-from admpcc.mpcc import MPCC, MPCCConfig, ReferencePath
+from admpcc.mpcc import MPCC, MPCCConfig
+from admpcc.reference import ReferencePath
 from admpcc.sensitivity import SingularKKT, SmoothedMPCC
 
 ETA = eta_from_mu(1.2)

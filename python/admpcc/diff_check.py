@@ -30,7 +30,8 @@ def paper_setup(track_path=None, mpcc_config=None):
     ``track_path``, else found by :func:`admpcc.tracks.resolve_track` (``ADMPCC_TRACK_PATH``),
     else in the ``shared/tracks`` folder beside a source checkout."""
     from . import Track
-    from .mpcc import MPCC, MPCCConfig, ReferencePath
+    from .mpcc import MPCC, MPCCConfig
+    from .reference import ReferencePath
     from .tracks import TrackNotFoundError, resolve_track
 
     if track_path is None:
