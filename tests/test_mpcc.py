@@ -135,18 +135,20 @@ def test_braking_speed_profile(stadium):
     assert v.max() <= 50.0
 
 
-def test_fatrop_stage_derivatives_equal_casadis_own(stadium, fatrop):
-    """The compiled per-stage Jacobian and Hessian that FATROP evaluates are CasADi's exact
+@pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
+def test_stage_derivatives_equal_casadis_own(stadium, fatrop, solver):
+    """The compiled per-stage Jacobian and Hessian the solvers evaluate are CasADi's exact
     derivatives of the whole NLP, at a perturbed plan with random multipliers."""
-    reference = MPCC(stadium, MPCCConfig(compiled=False))
+    mpcc = fatrop if solver == "fatrop" else MPCC(stadium, MPCCConfig(solver=solver))
+    reference = MPCC(stadium, MPCCConfig(solver=solver, compiled=False))
     rng = np.random.default_rng(3)
     x0 = np.array([0.0, 0.3, 0.02, 14.0, 0.4, 0.1, 0.03])
-    fatrop.reset(x0, 0.0)
-    plan = fatrop.plan_vector() + 0.05 * rng.standard_normal(fatrop.plan_vector().size)
-    p = fatrop.parameters(x0, 0.0, (2.0, 800.0, 300.0), eta_from_mu(0.9), plan)
+    mpcc.reset(x0, 0.0)
+    plan = mpcc.plan_vector() + 0.05 * rng.standard_normal(mpcc.plan_vector().size)
+    p = mpcc.parameters(x0, 0.0, (2.0, 800.0, 300.0), eta_from_mu(0.9), plan)
     lam = rng.standard_normal(reference.nlp()["lbg"].size)
     for name, args in (("nlp_jac_g", (plan, p)), ("nlp_hess_l", (plan, p, 0.7, lam))):
-        ours, theirs = fatrop.nlp()[name](*args), reference.nlp()[name](*args)
+        ours, theirs = (m.nlp()[name].call(list(args)) for m in (mpcc, reference))
         for a, b in zip(ours, theirs):
             a, b = np.asarray(a.full()), np.asarray(b.full())
             assert np.max(np.abs(a - b)) <= 1e-10 * max(1.0, np.max(np.abs(b)))

@@ -51,12 +51,13 @@ Choices the paper leaves open (all in ``MPCCConfig``):
   ``[x_i, theta_i, ddelta_i, Fa_i/m, v_i, s_i, t_i]`` with the dynamics rows of each stage before
   its path rows and ``x_0`` fixed by equality rows at stage 0, the layout FATROP's manual structure
   detection needs (:mod:`admpcc.mpcc_nlp`). The NLP's functions are generated as C and compiled
-  once (``compiled``). What makes FATROP fast here: the rows' Jacobian and the Lagrangian's
-  Hessian assembled from per-stage SX derivatives (exact, about half the instructions of CasADi's
-  derivatives of the whole graph), and a warm start kept near the solution (``mu_init = 1e-3``,
-  ``bound_push = bound_frac = 1e-5``, barrier decrease factor 0.1: about 8 iterations a solve
-  instead of 10). Measured by ``admpcc bench mpcc`` on Oschersleben x 0.25 (one lap, this
-  project's 2-core machine): median 6.9 -> 3.5 ms, p99 11.8 -> 7.1 ms, same lap time.
+  once (``compiled``); both solvers then evaluate the rows' Jacobian and the Lagrangian's Hessian
+  assembled from per-stage SX derivatives (exact, about half the instructions of CasADi's
+  derivatives of the whole graph). FATROP also keeps its warm start near the solution
+  (``mu_init = 1e-3``, ``bound_push = bound_frac = 1e-5``, barrier decrease factor 0.1: about 8
+  iterations a solve instead of 10). Measured by ``admpcc bench mpcc`` on Oschersleben x 0.25
+  (one lap, this project's 2-core machine): FATROP median 6.9 -> 3.5 ms, p99 11.8 -> 7.1 ms;
+  IPOPT median 15.0 -> 12.8 ms; same lap times.
 * Failure: a solve that does not report success, or returns non-finite values, is replaced by the
   previous plan shifted by one stage and counted in ``failures``; the returned input is always
   finite and within the limits.
@@ -172,7 +173,7 @@ class MPCC:
         if c.solver == "fatrop":
             opts.update(structure_detection="manual", N=n, nx=[NZ] * (n + 1),
                         nu=[NW] * n + [NEND], ng=stages.path_rows,
-                        # Warm-start settings: see "What makes FATROP fast" above.
+                        # Warm-start settings: see the module docstring.
                         fatrop={"print_level": 0, "max_iter": c.max_iter, "tol": c.tol,
                                 "mu_init": 1e-3, "bound_push": 1e-5, "bound_frac": 1e-5,
                                 "mu_linear_decrease_factor": 0.1})
@@ -184,7 +185,7 @@ class MPCC:
         solver = ca.nlpsol("mpcc", c.solver, self._nlp, {**opts, "expand": not c.compiled})
         if c.compiled:
             own = {k: solver.get_function(k) for k in ("nlp_jac_g", "nlp_hess_l")}
-            faster = stages.fatrop_functions(own) if c.solver == "fatrop" else None
+            faster = stages.derivative_functions(own)
             solver = ca.nlpsol("mpcc", c.solver, compiled_library(solver, faster), opts)
         self._solver = solver
 

@@ -9,9 +9,9 @@ Parameters ``p = [x0, theta0, q, eta, weights, v_lim, ref_0, ..., ref_T_h]`` wit
 stage's linearised reference (``NREF`` values, see ``MPCC.parameters``).
 
 Every stage is one CasADi SX Function of its own variables (three kinds: first, middle, last), and
-the NLP calls them. For FATROP the Jacobian of the rows and the Hessian of the Lagrangian are
-assembled from per-stage SX derivatives (``_fatrop_derivatives``) instead of CasADi's derivatives
-of the whole graph: the same exact values, in about half the instructions, because each stage's
+the NLP calls them. The compiled solvers evaluate the Jacobian of the rows and the Hessian of the
+Lagrangian assembled from per-stage SX derivatives (``StageNLP.derivative_functions``) instead
+of CasADi's derivatives of the whole graph: the same exact values, in about half the instructions, because each stage's
 derivative is one flat expression in its 13 variables, with no directions for ``eta`` (held fixed,
 never differentiated) or for the other stages.
 """
@@ -88,8 +88,8 @@ def _stage(kind: str, config, params, step):
 
 class StageNLP:
     """The NLP of :mod:`admpcc.mpcc` for one configuration: MX expressions, bounds, the per-stage
-    row counts (``ng``: all, ``path_rows``: without the dynamics) and (``fatrop_functions``)
-    FATROP's derivative functions."""
+    row counts (``ng``: all, ``path_rows``: without the dynamics) and
+    (``derivative_functions``) the compiled solvers' derivative functions."""
 
     def __init__(self, config, params, step):
         self.config, n = config, config.T_h
@@ -136,11 +136,12 @@ class StageNLP:
         z_next = self.z[i + 1] if i < self.config.T_h else ca.MX.zeros(NZ)
         return self.z[i], self.w[i], z_next, self.pc, self.eta, self.ref[:, i]
 
-    def fatrop_functions(self, like: dict) -> dict:
+    def derivative_functions(self, like: dict) -> dict:
         """``nlp_jac_g`` and ``nlp_hess_l`` from the stage derivatives, with the names and I/O
         of the solver's own ``like[name]``: the rows' Jacobian is block bidiagonal (a stage's
         rows depend on its variables, and its dynamics on ``z_{i+1}`` through ``+I``) and the
-        Lagrangian's Hessian block diagonal."""
+        Lagrangian's Hessian block diagonal (FATROP: gradient and full Hessian; IPOPT: the
+        upper triangle alone)."""
         n, kinds = self.config.T_h, self.kinds
         width = [NZ + (NW if i < n else NEND) for i in range(n + 1)]
         link = ca.DM.eye(NZ)
@@ -164,14 +165,15 @@ class StageNLP:
                                      ca.MX(width[i] - NZ, 1))
             grads.append(grad_i)
             hessians.append(hess_i)
-        jac = like["nlp_jac_g"]
-        hess = like["nlp_hess_l"]
+        jac, hess = like["nlp_jac_g"], like["nlp_hess_l"]
+        hess_out = [ca.vertcat(*grads), ca.diagcat(*hessians)]
+        if hess.n_out() == 1:
+            hess_out = [ca.triu(hess_out[1])]
         return {
             "nlp_jac_g": ca.Function("nlp_jac_g", [self.x, self.p],
                                      [ca.vertcat(*g_parts), ca.blockcat(blocks)],
                                      jac.name_in(), jac.name_out()),
-            "nlp_hess_l": ca.Function("nlp_hess_l", [self.x, self.p, lam_f, lam_g],
-                                      [ca.vertcat(*grads), ca.diagcat(*hessians)],
+            "nlp_hess_l": ca.Function("nlp_hess_l", [self.x, self.p, lam_f, lam_g], hess_out,
                                       hess.name_in(), hess.name_out()),
         }
 
