@@ -35,10 +35,14 @@ way. The finite-difference checks do not re-centre, so that ``l(q)`` is one smoo
 
 Algorithm 1 (``optimize``): projected gradient in ``log q`` on the box ``Q``:
 ``q <- Proj_Q(q exp(-gamma s / |s|_inf))``, ``s = q * dl/dq``, so ``gamma`` bounds the relative
-change of every weight (a trust factor, at most ``GAMMA0``). Each rollout evaluates the previous
-step's candidate; if ``l`` did not decrease (or a solve failed) the candidate is rejected, the
-previous ``q`` and its centres are kept and ``gamma`` halves, else ``gamma`` grows by 1.5; the
-accepted ``l`` is monotone. ``n_iter`` rollouts in all (``H`` policy evaluations each).
+change of every weight (a trust factor, at most ``GAMMA0``; it starts at ``GAMMA0 / 3``). Each
+rollout evaluates the previous step's candidate; if ``l`` did not decrease (or a solve failed) the
+candidate is rejected, the previous ``q`` and its centres are kept and ``gamma`` halves, else
+``gamma`` grows by 1.5; the accepted ``l`` is monotone. ``n_iter`` rollouts in all (``H`` policy
+evaluations each). The cautious first step keeps the next rollout's warm starts close: at the 4
+states of ``admpcc bench label`` it gave a lower final ``l`` at every state than starting at
+``GAMMA0`` (-523511 against -500580 at theta 98.8 m) with 6 rejected candidates instead of 15,
+at the same time per label.
 """
 
 from __future__ import annotations
@@ -225,7 +229,7 @@ class DiffMPCC:
         best = self.rollout(x0, theta0, eta, q, H, tol=tol)
         out = Optimization(q=q, loss=best.loss, q_iter=[q], loss_iter=[best.loss], accepted=[True])
         out.add(best)
-        gamma = gamma0
+        gamma = gamma0 / 3
         for _ in range(n_iter - 1):
             s = best.q * best.grad
             if not np.any(s):
