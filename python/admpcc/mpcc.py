@@ -241,8 +241,9 @@ class MPCC:
         """The NLP exactly as ``solve`` hands it to the solver (used by :mod:`admpcc.sensitivity`).
 
         ``x, p, f, g``: CasADi MX expressions; ``lbx, ubx, lbg, ubg``: their bounds;
-        ``nlp_f``, ``nlp_grad_f``, ``nlp_jac_g``, ``nlp_hess_l``: the solver's own Functions
-        (compiled when ``config.compiled``); ``layout``: indices into ``x`` of the
+        ``nlp_f``, ``nlp_grad_f``, ``nlp_jac_g``, ``nlp_hess_l``: the Functions the solver
+        evaluates (compiled when ``config.compiled``, the last two then assembled from the
+        stage derivatives of :mod:`admpcc.mpcc_nlp`); ``layout``: indices into ``x`` of the
         first input ``(ddelta, Fa / m)`` (``x_u0``), the first progress rate (``x_v0``), every
         stage's progress (``x_theta``) and the stage-0 state (``x_state0``), and into ``p`` of
         ``x0``, ``theta0``, ``q`` and ``eta`` (``p_x0`` ...).

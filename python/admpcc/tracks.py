@@ -141,10 +141,10 @@ def _not_found_message(name: str, folders: list[tuple[Path, str]]) -> str:
         lines.append(f"  {source:<18} {folder}{'' if folder.is_dir() else '  (missing)'}")
     if not os.environ.get(TRACK_PATH_ENV):
         lines.append(f"  ({TRACK_PATH_ENV} is unset; it may name more folders)")
-    known = sorted({entry.name for entry in list_tracks()} | set(TUM_SHA256))
+    # The name itself (a database track not fetched yet) is no suggestion: the fetch line says it.
+    known = sorted(({entry.name for entry in list_tracks()} | set(TUM_SHA256)) - {name})
     close = difflib.get_close_matches(name, known, n=3, cutoff=0.6)
     close += [k for k in known if k.lower() == name.lower() and k not in close]
-    close = [k for k in close if k != name]  # the database's own name: the fetch line says it
     if close:
         lines.append(f"did you mean: {', '.join(close)}?")
     if name in TUM_SHA256:
