@@ -39,7 +39,9 @@ change of every weight (a trust factor, at most ``GAMMA0``; it starts at ``GAMMA
 rollout evaluates the previous step's candidate; if ``l`` did not decrease (or a solve failed) the
 candidate is rejected, the previous ``q`` and its centres are kept and ``gamma`` halves, else
 ``gamma`` grows by 1.5; the accepted ``l`` is monotone. ``n_iter`` rollouts in all (``H`` policy
-evaluations each). The cautious first step keeps the next rollout's warm starts close: at the 4
+evaluations each). A candidate is rolled out without sensitivities; only an accepted one that
+another step follows is differentiated (:meth:`DiffMPCC.differentiate`), which spares the IFT
+solves of rejected candidates and of the last rollout. The cautious first step keeps the next rollout's warm starts close: at the 4
 states of ``admpcc bench label`` it gave a lower final ``l`` at every state than starting at
 ``GAMMA0`` (-523511 against -500580 at theta 98.8 m) with 6 rejected candidates instead of 15,
 at the same time per label.
@@ -96,6 +98,7 @@ class Rollout:
     newton_iterations: int = 0
     fallbacks: int = 0  # stages that IPOPT solved, Newton's method having failed
     recentred: int | None = None  # the first stage centred at the MPCC's solution (recentre)
+    stages: list = field(default_factory=list)  # per stage dg/dx, dg/du, dl_i/dx, dl_i/dθ, dl_i/dv
 
 
 @dataclass
@@ -146,13 +149,12 @@ class DiffMPCC:
         tolerance on ``|r|_inf``. ``recentre``: from the first stage where ``P_j`` with the
         given centre fails, the MPCC's solutions are the centres (module docstring); else
         that failure raises ``NewtonFailure`` (``P_j`` unsolved, IPOPT included), as may
-        ``SingularKKT``.
+        ``SingularKKT``. Without ``gradient``, :meth:`differentiate` adds it later.
         """
         q, eta = np.asarray(q, dtype=float), np.asarray(eta, dtype=float)
         x, theta = np.array(x0, dtype=float), float(theta0)
-        out = Rollout(q=q, loss=0.0, grad=np.zeros(3) if gradient else None, solutions=[],
-                      x=np.zeros((H + 1, 7)), theta=np.zeros(H + 1))
-        X_q, T_q = np.zeros((7, 3)), np.zeros(3)
+        out = Rollout(q=q, loss=0.0, grad=None, solutions=[], x=np.zeros((H + 1, 7)),
+                      theta=np.zeros(H + 1))
         if centres is None:
             self.mpcc.reset(x, theta)
         for i in range(H):
@@ -161,14 +163,14 @@ class DiffMPCC:
             sol = None
             if centres is not None:
                 try:
-                    sol = self._centred(x, theta, q, eta, centres[i], predict, i, gradient, tol, recentre)
+                    sol = self._centred(x, theta, q, eta, centres[i], predict, i, tol, recentre)
                 except NewtonFailure:
                     if not recentre:
                         raise
                     centres, out.recentred = None, i
                     self.mpcc.reset(x, theta)
             if sol is None:
-                sol = self._mpcc_centred(x, theta, q, eta, gradient, tol)
+                sol = self._mpcc_centred(x, theta, q, eta, tol)
             t1 = time.perf_counter()
             u = sol.z[self._policy_rows[:2]] * self._scale[:2]
             v = float(sol.z[self._policy_rows[2]])
@@ -176,22 +178,34 @@ class DiffMPCC:
             x_next, theta_next = x + g[0], theta + self.dt * v
             l, dl_dx, dl_dth, dl_dv = stage_cost(self.track, x_next, theta_next, v)
             out.loss += l
-            if gradient:
-                d = sol.dz[self._policy_rows] * self._scale[:, None]  # d(u, v)/d(q, x0, θ0)
-                dpi = d[:, :3] if truncated else d[:, :3] + d[:, 3:10] @ X_q + np.outer(d[:, 10], T_q)
-                X_q = X_q + gx[0] @ X_q + gu[0] @ dpi[:2]
-                T_q = T_q + self.dt * dpi[2]
-                out.grad += dl_dx @ X_q + dl_dth * T_q + dl_dv * dpi[2]
-            out.solve_s += t1 - t0 - sol.sensitivity_s
-            out.sensitivity_s += sol.sensitivity_s + time.perf_counter() - t1
+            out.solve_s += t1 - t0
+            out.sensitivity_s += time.perf_counter() - t1
             out.newton_iterations += sol.iterations
             out.fallbacks += sol.fallback
             out.solutions.append(sol)
+            out.stages.append((gx[0], gu[0], dl_dx, dl_dth, dl_dv))
             x, theta = x_next, theta_next
         out.x[H], out.theta[H] = x, theta
+        return self.differentiate(out, truncated) if gradient else out
+
+    def differentiate(self, out: Rollout, truncated: bool = False) -> Rollout:
+        """``out`` with its gradient ``dl/dq`` (module docstring) and every stage's
+        sensitivities, which the next rollout's warm starts use; may raise ``SingularKKT``."""
+        t0 = time.perf_counter()
+        X_q, T_q, grad = np.zeros((7, 3)), np.zeros(3), np.zeros(3)
+        for sol, (gx, gu, dl_dx, dl_dth, dl_dv) in zip(out.solutions, out.stages):
+            if sol.dz is None:
+                self.smoothed.differentiate(sol)
+            d = sol.dz[self._policy_rows] * self._scale[:, None]  # d(u, v)/d(q, x0, θ0)
+            dpi = d[:, :3] if truncated else d[:, :3] + d[:, 3:10] @ X_q + np.outer(d[:, 10], T_q)
+            X_q = X_q + gx @ X_q + gu @ dpi[:2]
+            T_q = T_q + self.dt * dpi[2]
+            grad += dl_dx @ X_q + dl_dth * T_q + dl_dv * dpi[2]
+        out.grad = grad
+        out.sensitivity_s += time.perf_counter() - t0
         return out
 
-    def _centred(self, x, theta, q, eta, centre, predict, i, gradient, tol, recentre):
+    def _centred(self, x, theta, q, eta, centre, predict, i, tol, recentre):
         """``P_j`` at one stage with the previous rollout's solution ``centre`` as proximal
         centre, from its first-order prediction (module docstring). With ``recentre`` the first
         Newton attempt is cut at ``RECENTRE_AFTER`` iterations and IPOPT is not tried (the
@@ -202,17 +216,17 @@ class DiffMPCC:
             start.update(start=centre.z + centre.shift + centre.dz @ dp,
                          lam=centre.lam + centre.lam_shift + centre.dlam @ dp)
         limits = {"max_iter": RECENTRE_AFTER, "ipopt": False} if recentre else {}
-        return self.smoothed.solve(x, theta, q, eta, centre.z, tol=tol, sensitivities=gradient,
+        return self.smoothed.solve(x, theta, q, eta, centre.z, tol=tol, sensitivities=False,
                                    **start, **limits)
 
-    def _mpcc_centred(self, x, theta, q, eta, gradient, tol):
+    def _mpcc_centred(self, x, theta, q, eta, tol):
         """``P_j`` at one stage with the MPCC's solution (warm-started along the loop) as proximal
         centre, from it and its multipliers."""
         self.mpcc.solve(x, theta, q, eta)
         mult = self.mpcc.plan_multipliers()
         start = {} if mult is None else dict(zip(("lam", "dual"), self.smoothed.multipliers(*mult)))
         return self.smoothed.solve(x, theta, q, eta, self.mpcc.plan_vector(), tol=tol,
-                                   sensitivities=gradient, **start)
+                                   sensitivities=False, **start)
 
     def loss_and_grad(self, x0, theta0: float, eta, q, H: int = H_DEFAULT, truncated: bool = False,
                       z_prev=None):
@@ -230,17 +244,19 @@ class DiffMPCC:
         out = Optimization(q=q, loss=best.loss, q_iter=[q], loss_iter=[best.loss], accepted=[True])
         out.add(best)
         gamma = gamma0 / 3
-        for _ in range(n_iter - 1):
+        for k in range(n_iter - 1):
             s = best.q * best.grad
             if not np.any(s):
                 break
             cand = np.clip(best.q * np.exp(-gamma * s / np.max(np.abs(s))), Q_LOW, Q_HIGH)
             try:
                 trial = self.rollout(x0, theta0, eta, cand, H, centres=best.solutions, predict=best,
-                                     tol=tol, recentre=True)
+                                     tol=tol, recentre=True, gradient=False)
+                ok = trial.loss < best.loss
+                if ok and k < n_iter - 2:  # only an accepted candidate's gradient is used
+                    self.differentiate(trial)
             except (NewtonFailure, SingularKKT):
-                trial = None
-            ok = trial is not None and trial.loss < best.loss
+                trial, ok = None, False
             out.q_iter.append(cand), out.accepted.append(ok)
             out.loss_iter.append(np.inf if trial is None else trial.loss)
             if trial is not None:

@@ -62,7 +62,7 @@ class InteriorPoint:
     structure: ``eps1, eps2``, sizes ``nz, ng, n_in``, inequality rows of ``g`` (``_rows``) and
     bounded variables (``_xb``) with the signs ``_sign`` and bounds ``_bound`` of their
     distances and the scales ``_scale``, the equality rows ``_eq`` and right-hand sides
-    ``_eq_rhs``, the Jacobian ``_J`` (and ``_JT``, its transpose on the same nonzeros), the
+    ``_eq_rhs``, the row and column of each nonzero of the Jacobian (``_jrow``, ``_jcol``), the
     MPCC's functions ``_f, _grad_f, _jac_g, _hess_l`` and the KKT matrix ``kkt``."""
 
     # -- evaluation ---------------------------------------------------------------------------
@@ -78,28 +78,39 @@ class InteriorPoint:
         pt = {"z": z, "jnz": jnz, "d": self._distances(z, g), "h_eq": g[self._eq] - self._eq_rhs,
               "grad0": self._grad_f(z, p)[0] + self.eps2 * dz,
               "f0": self._f(z, p)[0][0] + self.eps2 / 2 * (dz @ dz)}
-        return pt if all(np.all(np.isfinite(pt[k])) for k in ("jnz", "d", "grad0", "f0")) else None
+        # One sum is finite exactly when all its terms are (short of overflow near 1e308).
+        return pt if np.isfinite(jnz.sum() + pt["d"].sum() + pt["grad0"].sum() + pt["f0"]) else None
+
+    def _jt(self, jnz: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """``J' w`` for the Jacobian of ``g`` with nonzeros ``jnz`` (bincount: a third of the
+        time of a scipy product, whose dispatch dominates at this size)."""
+        return np.bincount(self._jcol, weights=jnz * w[self._jrow], minlength=self.nz)
 
     def _stationarity(self, pt: dict, lam, beta):
         """``grad_z (f + eps2/2 |z - zc|^2 + lam' h_eq - beta' d)`` and the multipliers on the rows
         of ``g`` it uses (for ``nlp_hess_l``)."""
-        n_in, sb = self.n_in, self._sign * beta
-        on_g = np.bincount(self._rows, weights=-sb[:n_in], minlength=self.ng)
+        on_g = self._on_g(lam, beta)
+        return pt["grad0"] + self._jt(pt["jnz"], on_g) - np.bincount(
+            self._xb, self._sign[self.n_in:] * beta[self.n_in:], self.nz), on_g
+
+    def _on_g(self, lam, beta) -> np.ndarray:
+        """The multipliers on the rows of ``g``: ``lam`` on the equality rows, ``-sign beta`` on
+        the inequality rows."""
+        n_in = self.n_in
+        on_g = np.bincount(self._rows, weights=-self._sign[:n_in] * beta[:n_in], minlength=self.ng)
         on_g[self._eq] = lam
-        self._J.data[:] = pt["jnz"]
-        return pt["grad0"] + self._JT @ on_g - np.bincount(self._xb, sb[n_in:], self.nz), on_g
+        return on_g
 
     def _grad_d(self, pt: dict, v: np.ndarray) -> np.ndarray:
         """``sum_i v_i grad d_i``."""
         sv = self._sign * v
-        self._J.data[:] = pt["jnz"]
-        return (self._JT @ np.bincount(self._rows, weights=sv[: self.n_in], minlength=self.ng)
+        return (self._jt(pt["jnz"], np.bincount(self._rows, weights=sv[: self.n_in], minlength=self.ng))
                 + np.bincount(self._xb, sv[self.n_in:], self.nz))
 
     def _distance_change(self, pt: dict, dz: np.ndarray) -> np.ndarray:
         """``sum_j dz_j grad d_i``: the change of the distances along ``dz``, linearised."""
-        self._J.data[:] = pt["jnz"]
-        return self._sign * np.concatenate([(self._J @ dz)[self._rows], dz[self._xb]])
+        jdz = np.bincount(self._jrow, weights=pt["jnz"] * dz[self._jcol], minlength=self.ng)
+        return self._sign * np.concatenate([jdz[self._rows], dz[self._xb]])
 
     def _exact(self, pt: dict, lam) -> dict | None:
         """The residual ``r`` of ``P_j`` (barrier multipliers ``eps1 / d(z)``) at ``(pt, lam)``,
@@ -155,7 +166,7 @@ class InteriorPoint:
                 mu = max(self.eps1, mu / 10)
                 norm = self._norm(pt, lam, s, beta, mu)
             sigma = beta / s
-            on_g = self._stationarity(pt, lam, mu / s)[1]
+            on_g = self._on_g(lam, mu / s)
             self.kkt.assemble(self._hess_l(z, p, 1.0, on_g)[-1], pt["jnz"], sigma)
             v = beta - mu / s + sigma * r_c
             dw = self.kkt.solve(-np.concatenate([r_z + self._grad_d(pt, v), pt["h_eq"]]))

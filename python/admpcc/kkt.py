@@ -102,8 +102,7 @@ class KKTMatrix:
         (rows of ``g``, then bounds), with ``delta`` added to the Hessian's diagonal."""
         a, b, k = self._outer
         hnz = hnz[self._hused]
-        diag = np.full(self.nz, self.eps2 + delta)
-        np.add.at(diag, self._bounded, sigma[self._n_in:])
+        diag = self.eps2 + delta + np.bincount(self._bounded, sigma[self._n_in:], self.nz)
         vals = np.concatenate([hnz, hnz[self._hoff], sigma[k] * jnz[a] * jnz[b], diag,
                                jnz[self.jeq], jnz[self.jeq]])
         self.K.data[:] = np.bincount(self._slot, weights=vals, minlength=self.K.nnz)

@@ -72,7 +72,9 @@ class PjSolution:
     itself (linearisation and proximal centre), the next rollout's problem. ``condition``
     estimates the condition number of the equilibrated ``K`` (``nan`` without sensitivities);
     ``fallback`` tells that IPOPT solved it, Newton's method having failed;
-    ``solve_s`` and ``sensitivity_s`` are the seconds spent in Newton's method and in the IFT.
+    ``solve_s`` and ``sensitivity_s`` are the seconds spent in Newton's method and in the IFT;
+    ``problem`` keeps what :meth:`SmoothedMPCC.differentiate` needs to add the sensitivities
+    later (``solve(..., sensitivities=False)``).
     """
 
     z: np.ndarray
@@ -89,6 +91,7 @@ class PjSolution:
     lam_shift: np.ndarray | None = None
     solve_s: float = 0.0
     sensitivity_s: float = 0.0
+    problem: tuple | None = None  # x0, theta0, q, eta, z_prev; multipliers on g, jac_g nonzeros, d
 
 
 class SmoothedMPCC(InteriorPoint):
@@ -116,8 +119,6 @@ class SmoothedMPCC(InteriorPoint):
         jac_sp, hess = nlp["nlp_jac_g"].sparsity_out(1), nlp["nlp_hess_l"]
         self.kkt = KKTMatrix(jac_sp, hess.sparsity_out(hess.n_out() - 1), self._eq, self._rows,
                              self._xb, eps2, N_DIR + 2)
-        self._J = csc(jac_sp)
-        self._JT = self._J.T  # shares the nonzeros
         self.ng = jac_sp.size1()
         self._slacks(jac_sp, lbx, ubx)
         self._build_symbolic(nlp, (lbg, ubg, lbx, ubx))
@@ -127,6 +128,7 @@ class SmoothedMPCC(InteriorPoint):
         """The slack of each inequality row: a variable of it bounded below only that enters no
         equality row (raising it moves nothing else); -1 if none."""
         jrow, self._jcol = entries(jac_sp)
+        self._jrow = jrow
         free = np.ones(self.nz, dtype=bool)
         free[self._jcol[self.kkt.jeq]] = False
         slack_like = np.isfinite(lbx[self._jcol]) & ~np.isfinite(ubx[self._jcol]) & free[self._jcol]
@@ -241,22 +243,33 @@ class SmoothedMPCC(InteriorPoint):
                 z, lam, pt, ex, it = self._ipopt(z, lam, p, z_prev, beta)
                 used_ipopt = True
         sol = PjSolution(z=z.copy(), lam=lam.copy(), beta=self.eps1 / pt["d"], p=p, iterations=it,
-                         residual=ex["inf"], fallback=used_ipopt)
-        t1 = time.perf_counter()
-        sol.solve_s = t1 - t0
+                         residual=ex["inf"], fallback=used_ipopt,
+                         problem=(np.array(x0, dtype=float), float(theta0), np.array(q, dtype=float),
+                                  np.array(eta, dtype=float), z_prev, ex["on_g"], pt["jnz"], pt["d"]))
+        sol.solve_s = time.perf_counter() - t0
         if sensitivities:
-            self._rp_matrix.data[:] = self._rp(sol.z, sol.lam, p, z_prev)[0]
-            dr = self._rp_matrix @ self._tangent(x0, theta0, q, eta, z_prev, p)
-            # Re-centred at z: the linearisation moves along z, the proximal term's centre to z.
-            moved = self.mpcc.parameters(x0, theta0, q, eta, z)[self._p_cols] - p[self._p_cols]
-            shift = self._rp_matrix @ moved - np.concatenate([self.eps2 * (z - z_prev), np.zeros(self.neq)])
-            rhs = np.column_stack([dr, shift, self.kkt.probe])
-            self.kkt.assemble(self._hess_l(z, p, 1.0, ex["on_g"])[-1], pt["jnz"], self.eps1 / pt["d"] ** 2)
-            x = self.kkt.solve(rhs)
-            sol.condition = self.kkt.check(rhs, x)
-            sol.dz, sol.dlam = -x[: self.nz, :N_DIR], -x[self.nz:, :N_DIR]
-            sol.shift, sol.lam_shift = -x[: self.nz, N_DIR], -x[self.nz:, N_DIR]
-            sol.sensitivity_s = time.perf_counter() - t1
+            self.differentiate(sol)
+        return sol
+
+    def differentiate(self, sol: PjSolution) -> PjSolution:
+        """``sol`` with its sensitivities (``dz``, ``dlam``, ``shift``, ``lam_shift``,
+        ``condition``; see :class:`PjSolution`) by the implicit function theorem; raises
+        :class:`SingularKKT` where ``K`` is singular or ill-conditioned (Remark 1)."""
+        t1 = time.perf_counter()
+        x0, theta0, q, eta, z_prev, on_g, jnz, d = sol.problem
+        z, p = sol.z, sol.p
+        self._rp_matrix.data[:] = self._rp(z, sol.lam, p, z_prev)[0]
+        dr = self._rp_matrix @ self._tangent(x0, theta0, q, eta, z_prev, p)
+        # Re-centred at z: the linearisation moves along z, the proximal term's centre to z.
+        moved = self.mpcc.parameters(x0, theta0, q, eta, z)[self._p_cols] - p[self._p_cols]
+        shift = self._rp_matrix @ moved - np.concatenate([self.eps2 * (z - z_prev), np.zeros(self.neq)])
+        rhs = np.column_stack([dr, shift, self.kkt.probe])
+        self.kkt.assemble(self._hess_l(z, p, 1.0, on_g)[-1], jnz, self.eps1 / d**2)
+        x = self.kkt.solve(rhs)
+        sol.condition = self.kkt.check(rhs, x)
+        sol.dz, sol.dlam = -x[: self.nz, :N_DIR], -x[self.nz:, :N_DIR]
+        sol.shift, sol.lam_shift = -x[: self.nz, N_DIR], -x[self.nz:, N_DIR]
+        sol.sensitivity_s = time.perf_counter() - t1
         return sol
 
     def _tangent(self, x0, theta0, q, eta, z_prev, p) -> np.ndarray:
