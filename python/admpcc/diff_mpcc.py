@@ -32,6 +32,10 @@ rollout was lost (IPOPT fallbacks of 0.3-0.9 s, then a failed solve, on most can
 going back to the old centres at the next stage failed 3 times as often (runs of hard stages)
 and cost a third more. The gradient stays exact: each stage's centre is held fixed either
 way. The finite-difference checks do not re-centre, so that ``l(q)`` is one smooth function.
+Hard stages come in runs: once a stage needed the barrier continuation, every later stage of
+the rollout starts with it instead of first spending ``RECENTRE_AFTER`` iterations at ``eps1``
+(at the 4 states of ``admpcc bench label``: 8.2 s per label against 9.0 s, and the same or a
+lower final ``l`` at each state).
 
 Algorithm 1 (``optimize``): projected gradient in ``log q`` on the box ``Q``:
 ``q <- Proj_Q(q exp(-gamma s / |s|_inf))``, ``s = q * dl/dq``, so ``gamma`` bounds the relative
@@ -163,7 +167,8 @@ class DiffMPCC:
             sol = None
             if centres is not None:
                 try:
-                    sol = self._centred(x, theta, q, eta, centres[i], predict, i, tol, recentre)
+                    sol = self._centred(x, theta, q, eta, centres[i], predict, i, tol, recentre,
+                                        bool(out.solutions) and out.solutions[-1].continued)
                 except NewtonFailure:
                     if not recentre:
                         raise
@@ -205,7 +210,7 @@ class DiffMPCC:
         out.sensitivity_s += time.perf_counter() - t0
         return out
 
-    def _centred(self, x, theta, q, eta, centre, predict, i, tol, recentre):
+    def _centred(self, x, theta, q, eta, centre, predict, i, tol, recentre, continuation=False):
         """``P_j`` at one stage with the previous rollout's solution ``centre`` as proximal
         centre, from its first-order prediction (module docstring). With ``recentre`` the first
         Newton attempt is cut at ``RECENTRE_AFTER`` iterations and IPOPT is not tried (the
@@ -217,7 +222,7 @@ class DiffMPCC:
                          lam=centre.lam + centre.lam_shift + centre.dlam @ dp)
         limits = {"max_iter": RECENTRE_AFTER, "ipopt": False} if recentre else {}
         return self.smoothed.solve(x, theta, q, eta, centre.z, tol=tol, sensitivities=False,
-                                   **start, **limits)
+                                   continuation=continuation, **start, **limits)
 
     def _mpcc_centred(self, x, theta, q, eta, tol):
         """``P_j`` at one stage with the MPCC's solution (warm-started along the loop) as proximal

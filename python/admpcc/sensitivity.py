@@ -71,7 +71,8 @@ class PjSolution:
     ``lam_shift``): the first-order change of the solution when ``P_j`` is centred at ``z``
     itself (linearisation and proximal centre), the next rollout's problem. ``condition``
     estimates the condition number of the equilibrated ``K`` (``nan`` without sensitivities);
-    ``fallback`` tells that IPOPT solved it, Newton's method having failed;
+    ``continued`` that the barrier continuation was used (Newton's method at ``eps1`` having
+    failed, or skipped), ``fallback`` that IPOPT solved it, Newton's method having failed;
     ``solve_s`` and ``sensitivity_s`` are the seconds spent in Newton's method and in the IFT;
     ``problem`` keeps what :meth:`SmoothedMPCC.differentiate` needs to add the sensitivities
     later (``solve(..., sensitivities=False)``).
@@ -84,6 +85,7 @@ class PjSolution:
     iterations: int
     residual: float
     fallback: bool = False
+    continued: bool = False
     condition: float = np.nan
     dz: np.ndarray | None = None
     dlam: np.ndarray | None = None
@@ -207,7 +209,7 @@ class SmoothedMPCC(InteriorPoint):
 
     def solve(self, x0, theta0: float, q, eta, z_prev: np.ndarray, *, start=None, lam=None,
               beta=None, dual=None, tol: float = 1e-8, max_iter: int = 40,
-              sensitivities: bool = True, ipopt: bool = True) -> PjSolution:
+              sensitivities: bool = True, ipopt: bool = True, continuation: bool = False) -> PjSolution:
         """Solve ``P_j`` at ``(x0, theta0, q, eta)`` with proximal centre ``z_prev``.
 
         The reference is linearised along ``z_prev`` (as :meth:`MPCC.solve` does along its warm
@@ -216,11 +218,12 @@ class SmoothedMPCC(InteriorPoint):
         (default zero), and either the barrier multipliers ``beta`` of the ``P_j`` solution the
         start comes from (its distances to the bounds are restored, :meth:`_interior`) or the
         solver's ``dual`` multipliers of the MPCC solution it is (:meth:`multipliers`), which
-        start the primal-dual iteration. ``tol`` bounds ``|r|_inf``; if Newton's method fails,
-        the continuation, then IPOPT (unless ``ipopt`` is False: then the ``NewtonFailure`` is
-        raised) solve ``P_j`` from the same start; the result's ``fallback`` tells IPOPT
-        solved it). With ``sensitivities`` the result carries ``dz/dq``, ``dz/dx0`` and
-        ``dz/dtheta0`` by the implicit function theorem.
+        start the primal-dual iteration. ``tol`` bounds ``|r|_inf``; if Newton's method fails
+        (or at once with ``continuation``), the continuation, then IPOPT (unless ``ipopt`` is
+        False: then the ``NewtonFailure`` is raised) solve ``P_j`` from the same start; the
+        result's ``continued`` and ``fallback`` tell which did). With ``sensitivities`` the
+        result carries ``dz/dq``, ``dz/dx0`` and ``dz/dtheta0`` by the implicit function
+        theorem (else :meth:`differentiate` adds them later).
         """
         t0 = time.perf_counter()
         z_prev = np.asarray(z_prev, dtype=float)
@@ -231,10 +234,13 @@ class SmoothedMPCC(InteriorPoint):
         z[lay["x_state0"]] = x0
         z = self._interior(z, p, beta)
         lam = np.zeros(self.neq) if lam is None else np.asarray(lam, dtype=float)
-        used_ipopt = False
-        try:
-            z, lam, pt, ex, it = self._newton(z, lam, p, z_prev, tol, max_iter, beta, dual)
-        except NewtonFailure:
+        used_ipopt, continued = False, continuation
+        if not continuation:
+            try:
+                z, lam, pt, ex, it = self._newton(z, lam, p, z_prev, tol, max_iter, beta, dual)
+            except NewtonFailure:
+                continued = True
+        if continued:
             try:
                 z, lam, pt, ex, it = self._newton(z, lam, p, z_prev, tol, MU0_ITER, beta, dual, MU0)
             except NewtonFailure:
@@ -243,7 +249,7 @@ class SmoothedMPCC(InteriorPoint):
                 z, lam, pt, ex, it = self._ipopt(z, lam, p, z_prev, beta)
                 used_ipopt = True
         sol = PjSolution(z=z.copy(), lam=lam.copy(), beta=self.eps1 / pt["d"], p=p, iterations=it,
-                         residual=ex["inf"], fallback=used_ipopt,
+                         residual=ex["inf"], fallback=used_ipopt, continued=continued,
                          problem=(np.array(x0, dtype=float), float(theta0), np.array(q, dtype=float),
                                   np.array(eta, dtype=float), z_prev, ex["on_g"], pt["jnz"], pt["d"]))
         sol.solve_s = time.perf_counter() - t0
