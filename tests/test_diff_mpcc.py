@@ -68,6 +68,16 @@ def test_total_gradient_matches_central_differences(diff, state):
     assert np.max(np.abs(trunc.grad - fd)) / np.max(np.abs(fd)) > 1e-2
 
 
+def test_gradient_added_after_the_rollout_is_the_same(diff, state):
+    x, theta = state
+    first = diff.rollout(x, theta, ETA, np.array(Q0), H, tol=1e-10)
+    args = dict(centres=first.solutions, predict=first, tol=1e-10)
+    now = diff.rollout(x, theta, ETA, np.array(Q0) * 1.01, H, **args)
+    later = diff.rollout(x, theta, ETA, np.array(Q0) * 1.01, H, gradient=False, **args)
+    assert later.grad is None and later.loss == now.loss
+    np.testing.assert_allclose(diff.differentiate(later).grad, now.grad, rtol=1e-12)
+
+
 def test_algorithm_1_lowers_the_loss(diff, state):
     x, theta = state
     res = diff.optimize(x, theta, ETA, H=20, n_iter=4)

@@ -61,6 +61,25 @@ def test_dz_dq_dx0_dtheta0_match_central_differences(ref, state):
         assert err < 1e-4, (col, err)
 
 
+def test_later_differentiation_and_continuation_give_the_same_solution(ref, state):
+    mpcc = MPCC(ref, MPCCConfig())
+    smoothed = SmoothedMPCC(mpcc)
+    x, theta = state
+    centre, mult = _centre(mpcc, x, theta)
+    lam, dual = smoothed.multipliers(*mult)
+    now = smoothed.solve(x, theta, Q, ETA, centre, lam=lam, dual=dual, tol=1e-10)
+    later = smoothed.solve(x, theta, Q, ETA, centre, lam=lam, dual=dual, tol=1e-10, sensitivities=False)
+    assert later.dz is None and not later.continued
+    smoothed.differentiate(later)
+    for key in ("dz", "dlam", "shift", "lam_shift"):
+        np.testing.assert_allclose(getattr(later, key), getattr(now, key), rtol=0, atol=1e-12)
+    # The barrier continuation from the start reaches the same solution of P_j.
+    cont = smoothed.solve(x, theta, Q, ETA, centre, lam=lam, dual=dual, tol=1e-10,
+                          sensitivities=False, continuation=True)
+    assert cont.continued and not cont.fallback
+    assert np.max(np.abs(cont.z - now.z)) < 1e-6 * np.max(np.abs(now.z))
+
+
 def test_singular_kkt_is_reported(ref, state):
     # No cost on the inputs and the progress rate and almost no smoothing: the Hessian block of
     # the inputs is of the order of eps1, K is singular to working precision.
