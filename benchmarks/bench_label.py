@@ -4,8 +4,9 @@ The states come from the plain MPCC driving Oschersleben x 0.25 on the Rust plan
 ``mu = 1.2`` (not timed); a state where the first rollout's ``P_j`` cannot be solved gives no
 label and is listed under ``failed``. Per label: wall time, the share spent in NLP solves (the MPCC's
 FATROP solves of the first rollout and every ``P_j`` Newton or IPOPT solve) and in sensitivities
-(IFT, tangents, closed-loop propagation) of the rollouts that finished (the rest is rollouts
-abandoned when a ``P_j`` solve failed), Newton iterations, IPOPT fallbacks, rollouts re-centred
+(IFT and tangents of the accepted rollouts that another step follows, the plant's Jacobians and
+the closed-loop propagation) of the rollouts that finished (the rest is rollouts abandoned when
+a ``P_j`` solve failed), Newton iterations, IPOPT fallbacks, rollouts re-centred
 at the MPCC's solutions from some stage on (:mod:`admpcc.diff_mpcc`), rejected candidates, and
 ``l`` before and after.
 
