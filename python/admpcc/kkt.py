@@ -97,12 +97,12 @@ class KKTMatrix:
                         for n, rhs in ((1, ca.MX.sym("b", nw)), (n_rhs, ca.MX.sym("B", nw, n_rhs)))}
         self.probe = np.random.default_rng(0).standard_normal(nw)
 
-    def assemble(self, hnz: np.ndarray, jnz: np.ndarray, sigma: np.ndarray, delta: float = 0.0) -> None:
+    def assemble(self, hnz: np.ndarray, jnz: np.ndarray, sigma: np.ndarray) -> None:
         """``K`` from the solver's Hessian and Jacobian nonzeros and the barrier weights ``sigma``
-        (rows of ``g``, then bounds), with ``delta`` added to the Hessian's diagonal."""
+        (rows of ``g``, then bounds)."""
         a, b, k = self._outer
         hnz = hnz[self._hused]
-        diag = self.eps2 + delta + np.bincount(self._bounded, sigma[self._n_in:], self.nz)
+        diag = self.eps2 + np.bincount(self._bounded, sigma[self._n_in:], self.nz)
         vals = np.concatenate([hnz, hnz[self._hoff], sigma[k] * jnz[a] * jnz[b], diag,
                                jnz[self.jeq], jnz[self.jeq]])
         self.K.data[:] = np.bincount(self._slot, weights=vals, minlength=self.K.nnz)
