@@ -38,12 +38,18 @@ def _centre(mpcc, x, theta):
     return mpcc.plan_vector(), mpcc.plan_multipliers()
 
 
-def test_dz_dq_dx0_dtheta0_match_central_differences(ref, state):
-    mpcc = MPCC(ref, MPCCConfig())
+def _smoothed_at(ref, state, config=None):
+    """``P_j`` for the MPCC with ``config`` at ``state``: ``(smoothed, centre, lam, dual)``, the
+    MPCC's solution as proximal centre and its multipliers as the start."""
+    mpcc = MPCC(ref, config or MPCCConfig())
     smoothed = SmoothedMPCC(mpcc)
+    centre, mult = _centre(mpcc, *state)
+    return (smoothed, centre, *smoothed.multipliers(*mult))
+
+
+def test_dz_dq_dx0_dtheta0_match_central_differences(ref, state):
+    smoothed, centre, lam, dual = _smoothed_at(ref, state)
     x, theta = state
-    centre, mult = _centre(mpcc, x, theta)
-    lam, dual = smoothed.multipliers(*mult)
     sol = smoothed.solve(x, theta, Q, ETA, centre, lam=lam, dual=dual, tol=1e-10)
     assert sol.condition < 1e6
 
@@ -62,11 +68,8 @@ def test_dz_dq_dx0_dtheta0_match_central_differences(ref, state):
 
 
 def test_later_differentiation_and_continuation_give_the_same_solution(ref, state):
-    mpcc = MPCC(ref, MPCCConfig())
-    smoothed = SmoothedMPCC(mpcc)
+    smoothed, centre, lam, dual = _smoothed_at(ref, state)
     x, theta = state
-    centre, mult = _centre(mpcc, x, theta)
-    lam, dual = smoothed.multipliers(*mult)
     now = smoothed.solve(x, theta, Q, ETA, centre, lam=lam, dual=dual, tol=1e-10)
     later = smoothed.solve(x, theta, Q, ETA, centre, lam=lam, dual=dual, tol=1e-10, sensitivities=False)
     assert later.dz is None and not later.continued
@@ -92,11 +95,8 @@ def test_singular_kkt_is_reported(ref, state):
 
 
 def test_smoothed_policy_is_close_to_the_mpcc(ref, state):
-    mpcc = MPCC(ref, MPCCConfig(tol=1e-8))
-    smoothed = SmoothedMPCC(mpcc)
+    smoothed, centre, lam, dual = _smoothed_at(ref, state, MPCCConfig(tol=1e-8))
     x, theta = state
-    centre, mult = _centre(mpcc, x, theta)
-    lam, dual = smoothed.multipliers(*mult)
     sol = smoothed.solve(x, theta, Q, ETA, centre, lam=lam, dual=dual)
     lay = smoothed.layout
     rows = np.append(lay["x_u0"], lay["x_v0"])
