@@ -102,3 +102,18 @@ def test_smoothed_policy_is_close_to_the_mpcc(ref, state):
     rows = np.append(lay["x_u0"], lay["x_v0"])
     # ddelta (rad/s), Fa / m (m/s^2), v (m/s): the barrier's and the proximal term's bias
     assert np.allclose(sol.z[rows], centre[rows], atol=[2e-3, 2e-2, 2e-2])
+
+
+def test_stagewise_kkt_solve_matches_the_qr(ref, state):
+    smoothed, centre, lam, dual = _smoothed_at(ref, state)
+    x, theta = state
+    smoothed.solve(x, theta, Q, ETA, centre, lam=lam, dual=dual, tol=1e-10)  # K of the IFT
+    kkt = smoothed.kkt
+    rhs = np.random.default_rng(0).standard_normal((kkt.K.shape[0], 13))  # as the IFT
+    riccati, qr = kkt.solve(rhs), kkt.solve_qr(rhs)
+    assert np.max(np.abs(riccati - qr)) <= 1e-8 * np.max(np.abs(qr))
+    np.testing.assert_allclose(kkt.solve(rhs[:, 0]), riccati[:, 0], rtol=0, atol=1e-12 * np.max(np.abs(qr)))
+    with pytest.raises(ValueError, match="rhs must have shape"):
+        kkt._stagewise.solve(kkt.K.data, rhs[:-1])
+    with pytest.raises(ValueError, match="data must have shape"):
+        kkt._stagewise.solve(kkt.K.data[:-1], rhs)

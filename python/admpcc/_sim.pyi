@@ -135,3 +135,16 @@ class BatchSim:
     def laps(self) -> list[int]: ...
     @property
     def crashed(self) -> list[bool]: ...
+
+class StageKKT:
+    def __init__(
+        self,
+        dim: int,
+        indptr: Sequence[int],
+        indices: Sequence[int],
+        offsets: Sequence[int],
+        nx: int,
+        dynamics: Sequence[int],
+        initial: Sequence[int],
+    ) -> None: ...
+    def solve(self, data: ArrayLike, rhs: ArrayLike) -> NDArray[np.float64]: ...

@@ -6,10 +6,14 @@ inequality rows of ``g`` and of the bounds of ``z`` (``eps1 / h_in^2`` in the ex
 ``J_eq`` the equality rows of the solver's ``nlp_jac_g``. The sparsity pattern is fixed and built
 once; an assembly is one ``bincount`` of the nonzeros into it.
 
-Solves: ``K`` is symmetrically equilibrated (rows and columns divided by the square root of
-their largest entry: the barrier terms of active bounds make the raw condition number ~1e16, the
-equilibrated one 1e2-1e4) and factorised by CasADi's sparse QR (0.12 ms a factorisation and
-solve here, SuperLU 0.35 ms). :meth:`KKTMatrix.check` is the paper's Remark 1 made a test: the
+Solves: with the problem's stage structure, by the Riccati recursion of the Rust core
+(:class:`admpcc._sim.StageKKT`: stage-wise dense blocks, one step of iterative refinement;
+measured on 77 matrices of a label, 60 us a factorisation and solve against 220 us for the
+general route below, and the same accuracy). Where a stage's reduced input Hessian is singular
+(or without the structure): ``K`` is symmetrically equilibrated (rows and columns divided by the
+square root of their largest entry: the barrier terms of active bounds make the raw condition
+number ~1e16, the equilibrated one 1e2-1e4) and factorised by CasADi's sparse QR (0.15 ms a
+factorisation and solve here, SuperLU 0.35 ms). :meth:`KKTMatrix.check` is the paper's Remark 1 made a test: the
 IFT solve carries one extra random right-hand side whose ``|K| |x| / |b|`` estimates the
 condition number; a non-finite solution, an estimate above ``1e10`` or a relative residual
 above ``1e-8`` raises :class:`SingularKKT`.
@@ -20,6 +24,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import scipy.sparse as sp
+
+from . import _sim
 
 _COND_MAX = 1e10  # largest condition estimate of the equilibrated K accepted as regular
 _RESIDUAL_MAX = 1e-8  # largest relative residual of a solve accepted
@@ -63,10 +69,11 @@ def csc(sparsity: ca.Sparsity) -> sp.csc_matrix:
 class KKTMatrix:
     """``K`` for the patterns of ``nlp_jac_g`` and ``nlp_hess_l``, the equality rows ``eq`` and
     inequality rows ``rows`` of ``g``, the bounded variables ``bounded`` (with repeats for two
-    bounds) and ``n_rhs`` right-hand sides of the multi-column solve."""
+    bounds), ``n_rhs`` right-hand sides of the multi-column solve and the NLP's ``stages``
+    (``MPCC.nlp()["layout"]["stages"]``; ``None``: the QR alone)."""
 
     def __init__(self, jac_sp: ca.Sparsity, hess_sp: ca.Sparsity, eq, rows, bounded, eps2: float,
-                 n_rhs: int):
+                 n_rhs: int, stages: dict | None = None):
         nz, neq = jac_sp.size2(), len(eq)
         nw = nz + neq
         self.nz, self.eps2, self._bounded, self._n_in = nz, eps2, np.asarray(bounded), len(rows)
@@ -96,6 +103,9 @@ class KKTMatrix:
         self._linsol = {n: Buffered(ca.Function("kkt_solve", [kmx, rhs], [ca.solve(kmx, rhs, "qr")]))
                         for n, rhs in ((1, ca.MX.sym("b", nw)), (n_rhs, ca.MX.sym("B", nw, n_rhs)))}
         self.probe = np.random.default_rng(0).standard_normal(nw)
+        self._stagewise = None if stages is None else _sim.StageKKT(
+            nw, self.K.indptr, self.K.indices, stages["offsets"], stages["nx"],
+            nz + eq_index[stages["dynamics"]], nz + eq_index[stages["initial"]])
 
     def assemble(self, hnz: np.ndarray, jnz: np.ndarray, sigma: np.ndarray) -> None:
         """``K`` from the solver's Hessian and Jacobian nonzeros and the barrier weights ``sigma``
@@ -115,6 +125,15 @@ class KKTMatrix:
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """``K^-1 rhs`` for the last assembled ``K`` (``rhs``: one column or ``n_rhs``)."""
+        if self._stagewise is not None:
+            try:
+                return self._stagewise.solve(self.K.data, rhs)
+            except ArithmeticError:  # a singular stage block: K may still be regular
+                pass
+        return self.solve_qr(rhs)
+
+    def solve_qr(self, rhs: np.ndarray) -> np.ndarray:
+        """``solve`` by the equilibrated sparse QR of the whole ``K``."""
         scale, scaled = self._equilibration()
         s = scale if rhs.ndim == 1 else scale[:, None]
         x = self._linsol[1 if rhs.ndim == 1 else rhs.shape[1]](scaled, (s * rhs).ravel(order="F"))[0]

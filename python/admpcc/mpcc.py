@@ -165,6 +165,7 @@ class MPCC:
         c, n = self.config, self.config.T_h
         stages = StageNLP(c, self.params, self._model.step)
         self._lbg, self._ubg = stages.lbg, stages.ubg
+        self._row_offsets = np.cumsum([0] + stages.ng)  # first row of g of each stage
         self._lbx, self._ubx = self._variable_bounds()
         self._weights = np.array([c.r_ddelta, c.r_accel, *c.edge_slack, *c.speed_slack,
                                   *c.tyre_slack])
@@ -246,13 +247,20 @@ class MPCC:
         stage derivatives of :mod:`admpcc.mpcc_nlp`); ``layout``: indices into ``x`` of the
         first input ``(ddelta, Fa / m)`` (``x_u0``), the first progress rate (``x_v0``), every
         stage's progress (``x_theta``) and the stage-0 state (``x_state0``), and into ``p`` of
-        ``x0``, ``theta0``, ``q`` and ``eta`` (``p_x0`` ...).
+        ``x0``, ``theta0``, ``q`` and ``eta`` (``p_x0`` ...); ``stages``: the stage structure
+        (the first variable of each stage and the end, the stage state's size ``NZ``, the rows
+        of ``g`` of each stage's dynamics, component by component, and of the stage-0 rows
+        that fix ``x_0, theta_0``).
         """
         n, k = self.config.T_h, NZ + NW
+        rows = self._row_offsets
         layout = {"x_u0": np.array([NZ, NZ + 1]), "x_v0": NZ + 2,
                   "x_theta": np.append(np.arange(n) * k, n * k) + NX, "x_state0": np.arange(NX),
                   "p_x0": np.arange(NX), "p_theta0": NX, "p_q": np.arange(NX + 1, NX + 4),
-                  "p_eta": np.arange(NX + 4, NX + 11)}
+                  "p_eta": np.arange(NX + 4, NX + 11),
+                  "stages": {"offsets": np.append(np.arange(n + 1) * k, n * k + NZ + NEND), "nx": NZ,
+                             "dynamics": (rows[:n, None] + np.arange(NZ)).ravel(),
+                             "initial": rows[0] + NZ + np.arange(NZ)}}
         functions = {k: self._solver.get_function(k)
                      for k in ("nlp_f", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")}
         return {**self._nlp, **functions, "lbx": self._lbx, "ubx": self._ubx, "lbg": self._lbg,

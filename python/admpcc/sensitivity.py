@@ -120,7 +120,7 @@ class SmoothedMPCC(InteriorPoint):
         self._jac_g, self._hess_l = Buffered(nlp["nlp_jac_g"]), Buffered(nlp["nlp_hess_l"])
         jac_sp, hess = nlp["nlp_jac_g"].sparsity_out(1), nlp["nlp_hess_l"]
         self.kkt = KKTMatrix(jac_sp, hess.sparsity_out(hess.n_out() - 1), self._eq, self._rows,
-                             self._xb, eps2, N_DIR + 2)
+                             self._xb, eps2, N_DIR + 2, self.layout["stages"])
         self.ng = jac_sp.size1()
         self._slacks(jac_sp, lbx, ubx)
         self._build_symbolic(nlp, (lbg, ubg, lbx, ubx))

@@ -3,12 +3,13 @@
 
 use crate::batch::BatchSim as CoreBatch;
 use crate::integrator::{rk4, step_jacobian};
+use crate::kkt::StageKkt as CoreKkt;
 use crate::sim::{Sim as CoreSim, SimConfig, StepInfo};
 use crate::surface::{SurfaceMap as CoreSurface, Zone};
 use crate::track::{parse_csv, Track as CoreTrack};
 use crate::vehicle::{self, Eta, VehicleParams, NETA, NU, NX};
 use numpy::{AllowTypeChange, IntoPyArray, PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods};
-use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::exceptions::{PyArithmeticError, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::borrow::Cow;
@@ -594,6 +595,46 @@ impl BatchSim {
     }
 }
 
+/// The stage-wise (Riccati) KKT solve for one fixed pattern of `K` (`kkt::StageKkt`).
+#[pyclass(module = "admpcc._sim")]
+struct StageKKT {
+    inner: CoreKkt,
+}
+
+#[pymethods]
+impl StageKKT {
+    #[new]
+    fn new(dim: usize, indptr: Vec<usize>, indices: Vec<usize>, offsets: Vec<usize>, nx: usize,
+           dynamics: Vec<usize>, initial: Vec<usize>) -> PyResult<Self> {
+        Ok(StageKKT { inner: CoreKkt::new(dim, indptr, indices, offsets, nx, dynamics, initial).map_err(err)? })
+    }
+
+    /// Factorises `K` (nonzeros `data`, CSC order) and returns `K^-1 rhs`, `rhs` of shape
+    /// (dim,) or (dim, k). Raises ArithmeticError where a stage block is singular.
+    fn solve<'py>(&mut self, py: Python<'py>, data: ArrayIn<'py>, rhs: ArrayIn<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let (dim, nnz) = (self.inner.dim(), self.inner.nnz());
+        if data.ndim() != 1 || data.len() != nnz {
+            return Err(err(format!("data must have shape ({nnz},), got {:?}", data.shape())));
+        }
+        let cols = match rhs.shape() {
+            [n] if *n == dim => 1,
+            [n, k] if *n == dim => *k,
+            s => return Err(err(format!("rhs must have shape ({dim},) or ({dim}, k), got {s:?}"))),
+        };
+        let (dv, rv) = (values(&data), values(&rhs));
+        // Column after column for the solve; rhs is row-major.
+        let mut b: Vec<f64> = (0..cols * dim).map(|j| rv[(j % dim) * cols + j / dim]).collect();
+        let inner = &mut self.inner;
+        py.detach(|| {
+            inner.factor(&dv)?;
+            inner.solve(&mut b, cols)
+        }).map_err(PyArithmeticError::new_err)?;
+        let out: Vec<f64> = (0..cols * dim).map(|j| b[(j % cols) * dim + j / cols]).collect();
+        let arr = out.into_pyarray(py);
+        Ok(if rhs.ndim() == 1 { arr.into_any() } else { arr.reshape([dim, cols])?.into_any() })
+    }
+}
+
 #[pymodule]
 fn _sim(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(eta_from_mu, m)?)?;
@@ -606,6 +647,7 @@ fn _sim(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<SurfaceMap>()?;
     m.add_class::<Sim>()?;
     m.add_class::<BatchSim>()?;
+    m.add_class::<StageKKT>()?;
     m.add("NX", NX)?;
     m.add("NU", NU)?;
     m.add("NETA", NETA)?;
