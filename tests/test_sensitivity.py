@@ -104,16 +104,19 @@ def test_smoothed_policy_is_close_to_the_mpcc(ref, state):
     assert np.allclose(sol.z[rows], centre[rows], atol=[2e-3, 2e-2, 2e-2])
 
 
-def test_stagewise_kkt_solve_matches_the_qr(ref, state):
+def test_stagewise_kkt_solve_matches_a_dense_solve(ref, state):
     smoothed, centre, lam, dual = _smoothed_at(ref, state)
     x, theta = state
     smoothed.solve(x, theta, Q, ETA, centre, lam=lam, dual=dual, tol=1e-10)  # K of the IFT
     kkt = smoothed.kkt
-    rhs = np.random.default_rng(0).standard_normal((kkt.K.shape[0], 13))  # as the IFT
-    riccati, qr = kkt.solve(rhs), kkt.solve_qr(rhs)
-    assert np.max(np.abs(riccati - qr)) <= 1e-8 * np.max(np.abs(qr))
-    np.testing.assert_allclose(kkt.solve(rhs[:, 0]), riccati[:, 0], rtol=0, atol=1e-12 * np.max(np.abs(qr)))
+    rhs = np.random.default_rng(0).standard_normal((kkt.K.shape[0], 3))
+    # The reference: LU of the symmetrically equilibrated K (raw condition number ~1e16).
+    scale = 1 / np.sqrt(np.abs(kkt.K).max(axis=0).toarray().ravel())
+    dense = scale[:, None] * np.linalg.solve(scale[:, None] * kkt.K.toarray() * scale, scale[:, None] * rhs)
+    riccati = kkt.solve(rhs)
+    assert np.max(np.abs(riccati - dense)) <= 1e-8 * np.max(np.abs(dense))
+    np.testing.assert_allclose(kkt.solve(rhs[:, 0]), riccati[:, 0], rtol=0, atol=1e-12 * np.max(np.abs(dense)))
     with pytest.raises(ValueError, match="rhs must have shape"):
-        kkt._stagewise.solve(kkt.K.data, rhs[:-1])
+        kkt.rust.solve(kkt.K.data, rhs[:-1])
     with pytest.raises(ValueError, match="data must have shape"):
-        kkt._stagewise.solve(kkt.K.data[:-1], rhs)
+        kkt.rust.solve(kkt.K.data[:-1], rhs)

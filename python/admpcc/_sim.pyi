@@ -136,15 +136,27 @@ class BatchSim:
     @property
     def crashed(self) -> list[bool]: ...
 
-class StageKKT:
-    def __init__(
-        self,
-        dim: int,
-        indptr: Sequence[int],
-        indices: Sequence[int],
-        offsets: Sequence[int],
-        nx: int,
-        dynamics: Sequence[int],
-        initial: Sequence[int],
-    ) -> None: ...
+class NewtonFailure(RuntimeError): ...
+class SingularKKT(RuntimeError): ...
+
+class KKT:
+    def __init__(self, pattern: dict[str, Any], assembly: dict[str, Any]) -> None: ...
+    def assemble(self, hnz: ArrayLike, jnz: ArrayLike, sigma: ArrayLike) -> NDArray[np.float64]: ...
     def solve(self, data: ArrayLike, rhs: ArrayLike) -> NDArray[np.float64]: ...
+
+class PjNewton:
+    def __init__(self, library: str, structure: dict[str, Any], kkt: KKT) -> None: ...
+    def solve(
+        self,
+        z: ArrayLike,
+        lam: ArrayLike,
+        p: ArrayLike,
+        zc: ArrayLike,
+        tol: float,
+        max_iter: int,
+        beta: ArrayLike | None = None,
+        dual: ArrayLike | None = None,
+        mu0: float | None = None,
+    ) -> dict[str, Any]: ...
+    def distances(self, z: ArrayLike, p: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+    def residual(self, z: ArrayLike, lam: ArrayLike, p: ArrayLike, zc: ArrayLike) -> dict[str, Any] | None: ...

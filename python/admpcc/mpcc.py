@@ -171,6 +171,7 @@ class MPCC:
                                   *c.tyre_slack])
         self._nlp = {"x": stages.x, "p": stages.p, "f": stages.f, "g": stages.g}
         opts = {"print_time": False, "calc_lam_p": False}
+        self._library = None
         if c.solver == "fatrop":
             opts.update(structure_detection="manual", N=n, nx=[NZ] * (n + 1),
                         nu=[NW] * n + [NEND], ng=stages.path_rows,
@@ -187,7 +188,8 @@ class MPCC:
         if c.compiled:
             own = {k: solver.get_function(k) for k in ("nlp_jac_g", "nlp_hess_l")}
             faster = stages.derivative_functions(own)
-            solver = ca.nlpsol("mpcc", c.solver, compiled_library(solver, faster), opts)
+            self._library = compiled_library(solver, faster)
+            solver = ca.nlpsol("mpcc", c.solver, self._library, opts)
         self._solver = solver
 
     def _variable_bounds(self):
@@ -244,7 +246,8 @@ class MPCC:
         ``x, p, f, g``: CasADi MX expressions; ``lbx, ubx, lbg, ubg``: their bounds;
         ``nlp_f``, ``nlp_grad_f``, ``nlp_jac_g``, ``nlp_hess_l``: the Functions the solver
         evaluates (compiled when ``config.compiled``, the last two then assembled from the
-        stage derivatives of :mod:`admpcc.mpcc_nlp`); ``layout``: indices into ``x`` of the
+        stage derivatives of :mod:`admpcc.mpcc_nlp`); ``library``: the compiled library's path
+        (``None`` unless compiled); ``layout``: indices into ``x`` of the
         first input ``(ddelta, Fa / m)`` (``x_u0``), the first progress rate (``x_v0``), every
         stage's progress (``x_theta``) and the stage-0 state (``x_state0``), and into ``p`` of
         ``x0``, ``theta0``, ``q`` and ``eta`` (``p_x0`` ...); ``stages``: the stage structure
@@ -264,7 +267,7 @@ class MPCC:
         functions = {k: self._solver.get_function(k)
                      for k in ("nlp_f", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")}
         return {**self._nlp, **functions, "lbx": self._lbx, "ubx": self._ubx, "lbg": self._lbg,
-                "ubg": self._ubg, "layout": layout}
+                "ubg": self._ubg, "layout": layout, "library": self._library}
 
     def plan_vector(self) -> np.ndarray:
         """The current plan as packed NLP variables (after ``solve``: its solution, or the

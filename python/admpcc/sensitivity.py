@@ -116,13 +116,13 @@ class SmoothedMPCC(InteriorPoint):
         self._bound = np.concatenate([ubg[self._up], lbg[self._lo], lbx[self._xl], ubx[self._xu]])
         self._scale = np.maximum(1.0, np.abs(self._bound))
         self.nz, self.neq, self.n_in = lbx.size, self._eq.size, self._rows.size
-        self._f, self._grad_f = Buffered(nlp["nlp_f"]), Buffered(nlp["nlp_grad_f"])
-        self._jac_g, self._hess_l = Buffered(nlp["nlp_jac_g"]), Buffered(nlp["nlp_hess_l"])
+        self._hess_l = Buffered(nlp["nlp_hess_l"])
         jac_sp, hess = nlp["nlp_jac_g"].sparsity_out(1), nlp["nlp_hess_l"]
         self.kkt = KKTMatrix(jac_sp, hess.sparsity_out(hess.n_out() - 1), self._eq, self._rows,
-                             self._xb, eps2, N_DIR + 2, self.layout["stages"])
+                             self._xb, eps2, self.layout["stages"])
         self.ng = jac_sp.size1()
         self._slacks(jac_sp, lbx, ubx)
+        self._build_newton(nlp["library"])
         self._build_symbolic(nlp, (lbg, ubg, lbx, ubx))
 
     # -- structure ----------------------------------------------------------------------------
@@ -177,8 +177,7 @@ class SmoothedMPCC(InteriorPoint):
         d_x = self._sign[n_in:] * (z[self._xb] - self._bound[n_in:])
         for k in np.flatnonzero(d_x < near[n_in:]):
             z[self._xb[k]] = self._bound[n_in + k] + self._sign[n_in + k] * target[n_in + k]
-        g, jnz = self._jac_g(z, p)
-        d = self._distances(z, g)
+        d, jnz = self._distances(z, p)
         raise_by = np.zeros(self.nz)
         for k in np.flatnonzero(d[:n_in] < near[:n_in]):
             a = self._slack[k]
@@ -188,18 +187,17 @@ class SmoothedMPCC(InteriorPoint):
             raise_by[self._jcol[a]] = max(raise_by[self._jcol[a]], (target[k] - d[k]) / coef)
         return z + raise_by
 
-    def _ipopt(self, z, lam, p, zc, beta):
+    def _ipopt(self, z, lam, p, zc, beta) -> dict:
         """``P_j`` by IPOPT from ``z`` moved inside (:meth:`_interior`); as :meth:`_newton` returns."""
         sol = self._fallback(x0=z, lam_g0=lam, p=np.concatenate([p, zc]),
                              lbg=0.0, ubg=0.0)
         stats = self._fallback.stats()
         z, lam = sol["x"].full().ravel(), sol["lam_g"].full().ravel()
-        pt = self._evaluate(z, p, zc)
-        ex = None if pt is None else self._exact(pt, lam)
+        res = self._residual(z, lam, p, zc) if np.all(np.isfinite(z)) and np.all(np.isfinite(lam)) else None
         # Judged by r itself: IPOPT's own test may miss its tolerance at the rounding level.
-        if ex is None or ex["inf"] > ex["noise"]:
+        if res is None or res["inf"] > res["noise"]:
             raise NewtonFailure(f"P_j unsolved (Newton, then IPOPT: {stats['return_status']})")
-        return z, lam, pt, ex, stats["iter_count"]
+        return {**res, "z": z, "lam": lam, "iterations": stats["iter_count"]}
 
     # -- the smoothed policy and its sensitivities ---------------------------------------------
     def multipliers(self, lam_x: np.ndarray, lam_g: np.ndarray):
@@ -237,21 +235,22 @@ class SmoothedMPCC(InteriorPoint):
         used_ipopt, continued = False, continuation
         if not continuation:
             try:
-                z, lam, pt, ex, it = self._newton(z, lam, p, z_prev, tol, max_iter, beta, dual)
+                res = self._newton(z, lam, p, z_prev, tol, max_iter, beta, dual)
             except NewtonFailure:
                 continued = True
         if continued:
             try:
-                z, lam, pt, ex, it = self._newton(z, lam, p, z_prev, tol, MU0_ITER, beta, dual, MU0)
+                res = self._newton(z, lam, p, z_prev, tol, MU0_ITER, beta, dual, MU0)
             except NewtonFailure:
                 if not ipopt:
                     raise
-                z, lam, pt, ex, it = self._ipopt(z, lam, p, z_prev, beta)
+                res = self._ipopt(z, lam, p, z_prev, beta)
                 used_ipopt = True
-        sol = PjSolution(z=z.copy(), lam=lam.copy(), beta=self.eps1 / pt["d"], p=p, iterations=it,
-                         residual=ex["inf"], fallback=used_ipopt, continued=continued,
+        sol = PjSolution(z=res["z"], lam=res["lam"], beta=self.eps1 / res["d"], p=p,
+                         iterations=res["iterations"], residual=res["inf"], fallback=used_ipopt,
+                         continued=continued,
                          problem=(np.array(x0, dtype=float), float(theta0), np.array(q, dtype=float),
-                                  np.array(eta, dtype=float), z_prev, ex["on_g"], pt["jnz"], pt["d"]))
+                                  np.array(eta, dtype=float), z_prev, res["on_g"], res["jnz"], res["d"]))
         sol.solve_s = time.perf_counter() - t0
         if sensitivities:
             self.differentiate(sol)

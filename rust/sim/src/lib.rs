@@ -1,11 +1,13 @@
 //! admpcc's simulator core: the paper's car (`vehicle`), its discretisation with exact Jacobians
 //! (`integrator`), tracks (`track`), friction surface maps (`surface`), one car (`sim`) and many
-//! cars in parallel (`batch`), and the stage-wise KKT solve of the MPCC's smoothed problem
-//! (`kkt`). Pure Rust; the Python binding lives in `python.rs` alone.
+//! cars in parallel (`batch`); for the MPCC's smoothed problem `P_j`, the stage-wise KKT solve
+//! (`kkt`) and Newton's method (`interior`) on its compiled CasADi functions (`casadi`). Pure Rust; the Python binding lives in `python.rs` alone.
 
 pub mod batch;
+pub mod casadi;
 pub mod dual;
 pub mod integrator;
+pub mod interior;
 pub mod kkt;
 pub mod math;
 pub mod sim;

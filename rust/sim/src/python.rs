@@ -3,13 +3,15 @@
 
 use crate::batch::BatchSim as CoreBatch;
 use crate::integrator::{rk4, step_jacobian};
-use crate::kkt::StageKkt as CoreKkt;
+use crate::casadi::NlpFunctions;
+use crate::interior::{Failure, Newton, Solution, Structure};
+use crate::kkt::{Assembly, StageKkt as CoreKkt};
 use crate::sim::{Sim as CoreSim, SimConfig, StepInfo};
 use crate::surface::{SurfaceMap as CoreSurface, Zone};
 use crate::track::{parse_csv, Track as CoreTrack};
 use crate::vehicle::{self, Eta, VehicleParams, NETA, NU, NX};
 use numpy::{AllowTypeChange, IntoPyArray, PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods};
-use pyo3::exceptions::{PyArithmeticError, PyOSError, PyValueError};
+use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::borrow::Cow;
@@ -595,24 +597,75 @@ impl BatchSim {
     }
 }
 
-/// The stage-wise (Riccati) KKT solve for one fixed pattern of `K` (`kkt::StageKkt`).
+pyo3::create_exception!(admpcc._sim, NewtonFailure, pyo3::exceptions::PyRuntimeError,
+                        "Newton's method on P_j did not converge (or found no interior start).");
+pyo3::create_exception!(admpcc._sim, SingularKKT, pyo3::exceptions::PyRuntimeError,
+                        "K is singular or too ill-conditioned for its solve to be trusted (paper Remark 1).");
+
+fn item<'py, T>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<T>
+where
+    T: for<'a> FromPyObject<'a, 'py>,
+    for<'a> <T as FromPyObject<'a, 'py>>::Error: Into<PyErr>,
+{
+    let value = d.get_item(key)?.ok_or_else(|| err(format!("missing entry {key:?}")))?;
+    value.extract::<T>().map_err(|e| err(format!("entry {key:?}: {}", e.into())))
+}
+
+fn vector<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyAny> {
+    v.into_pyarray(py).into_any()
+}
+
+fn failure(f: Failure) -> PyErr {
+    match f {
+        Failure::Newton(m) => NewtonFailure::new_err(m),
+        Failure::Singular(m) => SingularKKT::new_err(m),
+        Failure::Error(m) => err(m),
+    }
+}
+
+/// `K` of `P_j` for one fixed pattern: its assembly from the NLP's nonzeros and its stage-wise
+/// (Riccati) solve (`kkt`). `pattern`: dim, indptr, indices, offsets, nx, dynamics, initial;
+/// `assembly`: hused, hoff, outer_a, outer_b, outer_k, bounded, nz, eps2, jeq, slot.
 #[pyclass(module = "admpcc._sim")]
-struct StageKKT {
-    inner: CoreKkt,
+struct KKT {
+    assembly: Assembly,
+    stages: CoreKkt,
 }
 
 #[pymethods]
-impl StageKKT {
+impl KKT {
     #[new]
-    fn new(dim: usize, indptr: Vec<usize>, indices: Vec<usize>, offsets: Vec<usize>, nx: usize,
-           dynamics: Vec<usize>, initial: Vec<usize>) -> PyResult<Self> {
-        Ok(StageKKT { inner: CoreKkt::new(dim, indptr, indices, offsets, nx, dynamics, initial).map_err(err)? })
+    fn new(pattern: &Bound<'_, PyDict>, assembly: &Bound<'_, PyDict>) -> PyResult<Self> {
+        let stages = CoreKkt::new(item(pattern, "dim")?, item(pattern, "indptr")?, item(pattern, "indices")?,
+                                  item(pattern, "offsets")?, item(pattern, "nx")?, item(pattern, "dynamics")?,
+                                  item(pattern, "initial")?).map_err(err)?;
+        let (a, b, k): (Vec<usize>, Vec<usize>, Vec<usize>) =
+            (item(assembly, "outer_a")?, item(assembly, "outer_b")?, item(assembly, "outer_k")?);
+        if a.len() != b.len() || a.len() != k.len() {
+            return Err(err("outer_a, outer_b and outer_k differ in length".into()));
+        }
+        let assembly = Assembly { hused: item(assembly, "hused")?, hoff: item(assembly, "hoff")?,
+                                  outer: (0..a.len()).map(|i| [a[i], b[i], k[i]]).collect(),
+                                  bounded: item(assembly, "bounded")?, nz: item(assembly, "nz")?,
+                                  eps2: item(assembly, "eps2")?, jeq: item(assembly, "jeq")?,
+                                  slot: item(assembly, "slot")?, nnz: stages.nnz() };
+        Ok(KKT { assembly, stages })
     }
 
-    /// Factorises `K` (nonzeros `data`, CSC order) and returns `K^-1 rhs`, `rhs` of shape
-    /// (dim,) or (dim, k). Raises ArithmeticError where a stage block is singular.
+    /// The nonzeros of `K` (CSC order) from the Hessian's and Jacobian's nonzeros and the
+    /// barrier weights `sigma`.
+    fn assemble<'py>(&self, py: Python<'py>, hnz: ArrayIn<'py>, jnz: ArrayIn<'py>, sigma: ArrayIn<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let (h, j, s) = (values(&hnz), values(&jnz), values(&sigma));
+        self.assembly.check(h.len(), j.len(), s.len()).map_err(err)?;
+        let mut data = vec![0.0; self.stages.nnz()];
+        self.assembly.assemble(&h, &j, &s, &mut data);
+        Ok(vector(py, data))
+    }
+
+    /// Factorises `K` (nonzeros `data`) and returns `K^-1 rhs`, `rhs` of shape (dim,) or
+    /// (dim, k). Raises SingularKKT where `K` is singular.
     fn solve<'py>(&mut self, py: Python<'py>, data: ArrayIn<'py>, rhs: ArrayIn<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let (dim, nnz) = (self.inner.dim(), self.inner.nnz());
+        let (dim, nnz) = (self.stages.dim(), self.stages.nnz());
         if data.ndim() != 1 || data.len() != nnz {
             return Err(err(format!("data must have shape ({nnz},), got {:?}", data.shape())));
         }
@@ -624,14 +677,80 @@ impl StageKKT {
         let (dv, rv) = (values(&data), values(&rhs));
         // Column after column for the solve; rhs is row-major.
         let mut b: Vec<f64> = (0..cols * dim).map(|j| rv[(j % dim) * cols + j / dim]).collect();
-        let inner = &mut self.inner;
+        let stages = &mut self.stages;
         py.detach(|| {
-            inner.factor(&dv)?;
-            inner.solve(&mut b, cols)
-        }).map_err(PyArithmeticError::new_err)?;
+            stages.factor(&dv)?;
+            stages.solve(&mut b, cols)
+        }).map_err(SingularKKT::new_err)?;
         let out: Vec<f64> = (0..cols * dim).map(|j| b[(j % cols) * dim + j / cols]).collect();
         let arr = out.into_pyarray(py);
         Ok(if rhs.ndim() == 1 { arr.into_any() } else { arr.reshape([dim, cols])?.into_any() })
+    }
+}
+
+/// Newton's method on `P_j` (`interior`) over the MPCC's compiled `library`. `structure`: nz,
+/// eq, eq_rhs, rows, xb, sign, bound, floor, jrow, jcol, eps1, eps2 (`interior::Structure`).
+#[pyclass(module = "admpcc._sim")]
+struct PjNewton {
+    inner: Newton<NlpFunctions>,
+}
+
+fn solution_dict<'py>(py: Python<'py>, s: Solution) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("z", vector(py, s.z))?;
+    d.set_item("lam", vector(py, s.lam))?;
+    d.set_item("iterations", s.iterations)?;
+    d.set_item("inf", s.inf)?;
+    d.set_item("norm", s.norm)?;
+    d.set_item("noise", s.noise)?;
+    d.set_item("on_g", vector(py, s.on_g))?;
+    d.set_item("jnz", vector(py, s.jnz))?;
+    d.set_item("d", vector(py, s.d))?;
+    Ok(d)
+}
+
+#[pymethods]
+impl PjNewton {
+    #[new]
+    fn new(library: &str, structure: &Bound<'_, PyDict>, kkt: &KKT) -> PyResult<Self> {
+        let s = structure;
+        let st = Structure { nz: item(s, "nz")?, eq: item(s, "eq")?, eq_rhs: item(s, "eq_rhs")?, rows: item(s, "rows")?,
+                             xb: item(s, "xb")?, sign: item(s, "sign")?, bound: item(s, "bound")?,
+                             floor: item(s, "floor")?, jrow: item(s, "jrow")?, jcol: item(s, "jcol")?,
+                             eps1: item(s, "eps1")?, eps2: item(s, "eps2")? };
+        let oracle = NlpFunctions::load(library).map_err(|e| PyOSError::new_err(e))?;
+        let inner = Newton::new(st, oracle, kkt.assembly.clone(), kkt.stages.clone()).map_err(err)?;
+        Ok(PjNewton { inner })
+    }
+
+    /// Newton's method from `(z, lam)` at parameters `p` with proximal centre `zc`: a dict of
+    /// z, lam, iterations, inf, norm, noise, on_g, jnz, d. Raises NewtonFailure or SingularKKT.
+    #[pyo3(signature = (z, lam, p, zc, tol, max_iter, beta=None, dual=None, mu0=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn solve<'py>(&mut self, py: Python<'py>, z: ArrayIn<'py>, lam: ArrayIn<'py>, p: ArrayIn<'py>, zc: ArrayIn<'py>,
+                  tol: f64, max_iter: usize, beta: Option<ArrayIn<'py>>, dual: Option<ArrayIn<'py>>,
+                  mu0: Option<f64>) -> PyResult<Bound<'py, PyDict>> {
+        let (z, lam, p, zc) = (values(&z).into_owned(), values(&lam).into_owned(), values(&p).into_owned(), values(&zc).into_owned());
+        let (beta, dual) = (beta.map(|b| values(&b).into_owned()), dual.map(|b| values(&b).into_owned()));
+        let inner = &mut self.inner;
+        let out = py.detach(|| inner.solve(&z, &lam, &p, &zc, tol, max_iter, beta.as_deref(), dual.as_deref(), mu0));
+        solution_dict(py, out.map_err(failure)?)
+    }
+
+    /// The distances `d(z)` of every inequality and the Jacobian's nonzeros at `(z, p)`.
+    fn distances<'py>(&mut self, py: Python<'py>, z: ArrayIn<'py>, p: ArrayIn<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let (d, jnz) = self.inner.distances(&values(&z), &values(&p)).map_err(failure)?;
+        Ok((vector(py, d), vector(py, jnz)))
+    }
+
+    /// The residual of `P_j` at `(z, lam)`: a dict of inf, norm, noise, on_g, jnz, d, or None
+    /// where `z` is not strictly interior.
+    fn residual<'py>(&mut self, py: Python<'py>, z: ArrayIn<'py>, lam: ArrayIn<'py>, p: ArrayIn<'py>, zc: ArrayIn<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let out = self.inner.residual(&values(&z), &values(&lam), &values(&p), &values(&zc)).map_err(failure)?;
+        out.map(|(ex, jnz, d)| {
+            solution_dict(py, Solution { z: Vec::new(), lam: Vec::new(), iterations: 0, inf: ex.inf, norm: ex.norm,
+                                         noise: ex.noise, on_g: ex.on_g, jnz, d })
+        }).transpose()
     }
 }
 
@@ -647,7 +766,10 @@ fn _sim(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<SurfaceMap>()?;
     m.add_class::<Sim>()?;
     m.add_class::<BatchSim>()?;
-    m.add_class::<StageKKT>()?;
+    m.add_class::<KKT>()?;
+    m.add_class::<PjNewton>()?;
+    m.add("NewtonFailure", m.py().get_type::<NewtonFailure>())?;
+    m.add("SingularKKT", m.py().get_type::<SingularKKT>())?;
     m.add("NX", NX)?;
     m.add("NU", NU)?;
     m.add("NETA", NETA)?;

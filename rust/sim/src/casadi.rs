@@ -1,0 +1,188 @@
+//! Functions of a CasADi-generated C library (`admpcc.mpcc_nlp.compiled_library`), called in
+//! place: the P_j Newton iteration (`interior`) evaluates the MPCC's compiled `nlp_f`,
+//! `nlp_grad_f`, `nlp_jac_g` and `nlp_hess_l` without a round trip through Python.
+//!
+//! CasADi's C interface, per function `name`: `int name(const double** arg, double** res,
+//! casadi_int* iw, double* w, int mem)`, its work sizes from `name_work`, the compressed
+//! sparsity of each input and output from `name_sparsity_in/out` (`nrow, ncol, colind[ncol+1],
+//! row[nnz]`, or `nrow, ncol, 1` when dense), and thread memory from `name_checkout/release`. `casadi_int` is 64-bit, which
+//! the library's `*_casadi_int_size` confirms where present.
+
+use libloading::{Library, Symbol};
+use std::sync::Arc;
+
+type Eval = unsafe extern "C" fn(*const *const f64, *const *mut f64, *mut i64, *mut f64, i32) -> i32;
+type Work = unsafe extern "C" fn(*mut i64, *mut i64, *mut i64, *mut i64) -> i32;
+type Count = unsafe extern "C" fn() -> i64;
+type Sparsity = unsafe extern "C" fn(i64) -> *const i64;
+type Checkout = unsafe extern "C" fn() -> i32;
+type Release = unsafe extern "C" fn(i32);
+
+/// One function of the library, with its work buffers and outputs.
+pub struct Function {
+    eval: Eval,
+    release: Option<Release>,
+    mem: i32,
+    nnz_in: Vec<usize>,
+    arg: Vec<*const f64>,
+    res_ptr: Vec<*mut f64>,
+    iw: Vec<i64>,
+    w: Vec<f64>,
+    res: Vec<Vec<f64>>,
+    name: String,
+    _lib: Arc<Library>,
+}
+
+// The raw pointers are scratch space filled before each call; the library's functions are
+// plain C without hidden state beyond the checked-out memory this value owns.
+unsafe impl Send for Function {}
+// Shared references only read the sizes and outputs; calls need `&mut`.
+unsafe impl Sync for Function {}
+
+/// Opens the library at `path`.
+pub fn open(path: &str) -> Result<Arc<Library>, String> {
+    // SAFETY: loading runs the library's initialisers; CasADi-generated code has none.
+    unsafe { Library::new(path) }.map(Arc::new).map_err(|e| format!("cannot load {path}: {e}"))
+}
+
+fn symbol<T: Copy>(lib: &Library, name: &str) -> Result<T, String> {
+    // SAFETY: the symbol's type is the one of CasADi's generated interface (module docs).
+    unsafe { lib.get::<T>(name.as_bytes()) }.map(|s: Symbol<T>| *s).map_err(|_| format!("the library has no function {name}"))
+}
+
+/// `nnz` of a compressed CasADi sparsity pattern.
+fn nnz(sp: *const i64) -> Result<usize, String> {
+    if sp.is_null() {
+        return Err("null sparsity pattern".into());
+    }
+    // SAFETY: the pattern is `nrow, ncol, colind[ncol + 1], ...` (module docs), or for a dense
+    // matrix `nrow, ncol, 1` (a sparse pattern's colind starts at 0).
+    unsafe {
+        let (nrow, ncol) = (*sp as usize, *sp.add(1) as usize);
+        Ok(if *sp.add(2) == 1 { nrow * ncol } else { *sp.add(2 + ncol) as usize })
+    }
+}
+
+impl Function {
+    /// The function `name` of `lib`.
+    pub fn load(lib: &Arc<Library>, name: &str) -> Result<Function, String> {
+        if let Ok(size) = symbol::<unsafe extern "C" fn() -> i32>(lib, &format!("{}_casadi_int_size", name)) {
+            // SAFETY: no arguments, returns an int.
+            if unsafe { size() } != 8 {
+                return Err(format!("{name}: casadi_int is not 64-bit"));
+            }
+        }
+        let eval: Eval = symbol(lib, name)?;
+        let work: Work = symbol(lib, &format!("{name}_work"))?;
+        let (n_in, n_out): (Count, Count) = (symbol(lib, &format!("{name}_n_in"))?, symbol(lib, &format!("{name}_n_out"))?);
+        let (sp_in, sp_out): (Sparsity, Sparsity) =
+            (symbol(lib, &format!("{name}_sparsity_in"))?, symbol(lib, &format!("{name}_sparsity_out"))?);
+        // SAFETY: CasADi's interface functions, called with the arguments they document.
+        unsafe {
+            let (ni, no) = (n_in() as usize, n_out() as usize);
+            let nnz_in = (0..ni).map(|i| nnz(sp_in(i as i64))).collect::<Result<Vec<_>, _>>()?;
+            let nnz_out = (0..no).map(|i| nnz(sp_out(i as i64))).collect::<Result<Vec<_>, _>>()?;
+            let (mut sz_arg, mut sz_res, mut sz_iw, mut sz_w) = (0i64, 0i64, 0i64, 0i64);
+            if work(&mut sz_arg, &mut sz_res, &mut sz_iw, &mut sz_w) != 0 {
+                return Err(format!("{name}_work failed"));
+            }
+            let checkout: Option<Checkout> = symbol(lib, &format!("{name}_checkout")).ok();
+            let release: Option<Release> = symbol(lib, &format!("{name}_release")).ok();
+            let mem = checkout.map_or(0, |c| c());
+            let mut res: Vec<Vec<f64>> = nnz_out.iter().map(|&n| vec![0.0; n]).collect();
+            let mut res_ptr: Vec<*mut f64> = res.iter_mut().map(|r| r.as_mut_ptr()).collect();
+            res_ptr.resize(sz_res.max(no as i64) as usize, std::ptr::null_mut());
+            Ok(Function { eval, release, mem, nnz_in, arg: vec![std::ptr::null(); sz_arg.max(ni as i64) as usize],
+                          res_ptr, iw: vec![0; sz_iw as usize], w: vec![0.0; sz_w as usize], res,
+                          name: name.to_string(), _lib: lib.clone() })
+        }
+    }
+
+    /// Evaluates at `args` (one slice per input, its nonzeros); the outputs are then in `out`.
+    pub fn call(&mut self, args: &[&[f64]]) -> Result<(), String> {
+        if args.len() != self.nnz_in.len() || args.iter().zip(&self.nnz_in).any(|(a, &n)| a.len() != n) {
+            return Err(format!("{}: wrong number or size of arguments", self.name));
+        }
+        for (slot, a) in self.arg.iter_mut().zip(args) {
+            *slot = a.as_ptr();
+        }
+        // SAFETY: every input points at nnz_in values, every output at a buffer of its nnz,
+        // and the work arrays have the sizes `name_work` asked for.
+        let flag = unsafe {
+            (self.eval)(self.arg.as_ptr(), self.res_ptr.as_ptr(), self.iw.as_mut_ptr(), self.w.as_mut_ptr(), self.mem)
+        };
+        if flag != 0 {
+            return Err(format!("{} failed (flag {flag})", self.name));
+        }
+        Ok(())
+    }
+
+    pub fn out(&self, i: usize) -> &[f64] {
+        &self.res[i]
+    }
+
+    pub fn n_out(&self) -> usize {
+        self.res.len()
+    }
+}
+
+impl Drop for Function {
+    fn drop(&mut self) {
+        if let Some(release) = self.release {
+            // SAFETY: releases the memory checked out in `load`.
+            unsafe { release(self.mem) }
+        }
+    }
+}
+
+/// The MPCC's NLP functions from its compiled library, as the Newton iteration's oracle.
+pub struct NlpFunctions {
+    f: Function,
+    grad_f: Function,
+    jac_g: Function,
+    hess_l: Function,
+}
+
+impl NlpFunctions {
+    /// `nlp_f`, `nlp_grad_f`, `nlp_jac_g` and `nlp_hess_l` of the library at `path`.
+    pub fn load(path: &str) -> Result<Self, String> {
+        let lib = open(path)?;
+        let out = NlpFunctions { f: Function::load(&lib, "nlp_f")?, grad_f: Function::load(&lib, "nlp_grad_f")?,
+                                 jac_g: Function::load(&lib, "nlp_jac_g")?, hess_l: Function::load(&lib, "nlp_hess_l")? };
+        if out.jac_g.n_out() != 2 || out.f.out(0).len() != 1 {
+            return Err(format!("{path}: nlp_jac_g must give (g, jac) and nlp_f a scalar"));
+        }
+        Ok(out)
+    }
+}
+
+fn copy(dst: &mut [f64], src: &[f64], what: &str) -> Result<(), String> {
+    if dst.len() != src.len() {
+        return Err(format!("{what}: {} values, expected {}", src.len(), dst.len()));
+    }
+    dst.copy_from_slice(src);
+    Ok(())
+}
+
+impl crate::interior::Oracle for NlpFunctions {
+    fn f(&mut self, z: &[f64], p: &[f64]) -> Result<f64, String> {
+        self.f.call(&[z, p])?;
+        Ok(self.f.out(0)[0])
+    }
+    fn grad_f(&mut self, z: &[f64], p: &[f64], out: &mut [f64]) -> Result<(), String> {
+        self.grad_f.call(&[z, p])?;
+        copy(out, self.grad_f.out(0), "nlp_grad_f")
+    }
+    fn jac_g(&mut self, z: &[f64], p: &[f64], g: &mut [f64], jnz: &mut [f64]) -> Result<(), String> {
+        self.jac_g.call(&[z, p])?;
+        copy(g, self.jac_g.out(0), "g")?;
+        copy(jnz, self.jac_g.out(1), "nlp_jac_g")
+    }
+    fn hess_l(&mut self, z: &[f64], p: &[f64], on_g: &[f64], out: &mut [f64]) -> Result<(), String> {
+        self.hess_l.call(&[z, p, &[1.0], on_g])?;
+        copy(out, self.hess_l.out(self.hess_l.n_out() - 1), "nlp_hess_l")
+    }
+    fn sizes(&self) -> (usize, usize, usize) {
+        (self.jac_g.out(0).len(), self.jac_g.out(1).len(), self.hess_l.out(self.hess_l.n_out() - 1).len())
+    }
+}

@@ -1,0 +1,408 @@
+//! Newton's method on the smoothed MPCC `P_j`: the primal-dual interior-point iteration with a
+//! fixed barrier `eps1` of `admpcc.interior` (whose docstring derives it and explains each rule),
+//! run here so that a Newton step costs the compiled functions and the stage-wise KKT solve
+//! (`kkt`) and nothing else.
+//!
+//! Notation: `z` the NLP's variables, `lam` the multipliers of its equality rows, one distance
+//! `d_i(z) = sign_i (value_i - bound_i) > 0` per inequality (rows `rows` of `g`, then bounded
+//! variables `xb`), slacks `s` and multipliers `beta` per inequality, `mu` the barrier.
+
+use crate::kkt::{Assembly, StageKkt};
+
+const TAU: f64 = 0.999; // fraction to the boundary a step may use
+const KAPPA: f64 = 1e10; // how far beta may stray from mu / s
+const STALL: f64 = 1e-5; // smallest rounding level of |r|_inf at which Newton may stop
+const NOISE_MAX: f64 = 1e-2; // largest rounding level looked for
+
+/// The functions of the NLP: `f`, its gradient, `g` with its Jacobian's nonzeros, the
+/// Lagrangian's Hessian nonzeros for multipliers `on_g` on `g` (cost weight 1).
+pub trait Oracle {
+    fn f(&mut self, z: &[f64], p: &[f64]) -> Result<f64, String>;
+    fn grad_f(&mut self, z: &[f64], p: &[f64], out: &mut [f64]) -> Result<(), String>;
+    fn jac_g(&mut self, z: &[f64], p: &[f64], g: &mut [f64], jnz: &mut [f64]) -> Result<(), String>;
+    fn hess_l(&mut self, z: &[f64], p: &[f64], on_g: &[f64], out: &mut [f64]) -> Result<(), String>;
+    /// Lengths of `g`, of the Jacobian's and of the Hessian's nonzeros.
+    fn sizes(&self) -> (usize, usize, usize);
+}
+
+/// The structure of `P_j` (`admpcc.sensitivity.SmoothedMPCC` builds it).
+pub struct Structure {
+    pub nz: usize,
+    pub eq: Vec<usize>,
+    pub eq_rhs: Vec<f64>,
+    pub rows: Vec<usize>,
+    pub xb: Vec<usize>,
+    pub sign: Vec<f64>,
+    pub bound: Vec<f64>,
+    /// The start's distance floor without `beta` (`PUSH` times each bound's scale).
+    pub floor: Vec<f64>,
+    pub jrow: Vec<usize>,
+    pub jcol: Vec<usize>,
+    pub eps1: f64,
+    pub eps2: f64,
+}
+
+/// How a solve ended without a solution.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Failure {
+    /// Not converged, or no interior start: `admpcc.interior.NewtonFailure`.
+    Newton(String),
+    /// `K` singular: `admpcc.kkt.SingularKKT`.
+    Singular(String),
+    /// An evaluation failed or a size is wrong.
+    Error(String),
+}
+
+/// A solution: `z`, `lam`, the iterations, the residual's `inf` and `norm`, its rounding level
+/// `noise`, the multipliers on `g` and, at `z`, the Jacobian's nonzeros and the distances.
+pub struct Solution {
+    pub z: Vec<f64>,
+    pub lam: Vec<f64>,
+    pub iterations: usize,
+    pub inf: f64,
+    pub norm: f64,
+    pub noise: f64,
+    pub on_g: Vec<f64>,
+    pub jnz: Vec<f64>,
+    pub d: Vec<f64>,
+}
+
+/// The smooth part of `P_j` at one `z`.
+#[derive(Clone)]
+struct Point {
+    z: Vec<f64>,
+    jnz: Vec<f64>,
+    d: Vec<f64>,
+    h_eq: Vec<f64>,
+    grad0: Vec<f64>,
+    f0: f64,
+}
+
+/// The exact residual of `P_j` (barrier multipliers `eps1 / d`).
+pub struct Exact {
+    pub inf: f64,
+    pub norm: f64,
+    pub noise: f64,
+    pub on_g: Vec<f64>,
+}
+
+fn norm2(v: impl Iterator<Item = f64>) -> f64 {
+    v.map(|x| x * x).sum::<f64>().sqrt()
+}
+
+fn inf_norm(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+/// Largest step in (0, 1] along `change` keeping each positive `value` above `1 - TAU` of itself.
+fn step_to_boundary(value: &[f64], change: &[f64]) -> f64 {
+    let m = value.iter().zip(change).filter(|(_, &c)| c < 0.0).map(|(v, c)| v / -c).fold(f64::INFINITY, f64::min);
+    (TAU * m).min(1.0)
+}
+
+/// Newton's method on `P_j` for one structure, its oracle and KKT factorisation.
+pub struct Newton<O: Oracle> {
+    pub st: Structure,
+    pub oracle: O,
+    assembly: Assembly,
+    kkt: StageKkt,
+    ng: usize,
+    hnz: Vec<f64>,
+    data: Vec<f64>,
+}
+
+impl<O: Oracle> Newton<O> {
+    pub fn new(st: Structure, oracle: O, assembly: Assembly, kkt: StageKkt) -> Result<Self, String> {
+        let (ng, n_j, n_h) = oracle.sizes();
+        let m = st.rows.len() + st.xb.len();
+        let ok = st.sign.len() == m && st.bound.len() == m && st.floor.len() == m && st.eq.len() == st.eq_rhs.len()
+            && st.jrow.len() == n_j && st.jcol.len() == n_j && st.jrow.iter().all(|&r| r < ng)
+            && st.jcol.iter().all(|&c| c < st.nz) && st.rows.iter().chain(&st.eq).all(|&r| r < ng)
+            && st.xb.iter().all(|&v| v < st.nz) && kkt.dim() == st.nz + st.eq.len();
+        if !ok {
+            return Err("the structure of P_j does not fit its functions or K".into());
+        }
+        assembly.check(n_h, n_j, m)?;
+        let nnz = kkt.nnz();
+        Ok(Newton { st, oracle, assembly, kkt, ng, hnz: vec![0.0; n_h], data: vec![0.0; nnz] })
+    }
+
+    fn n_in(&self) -> usize {
+        self.st.rows.len()
+    }
+
+    /// `J' w`.
+    fn jt(&self, jnz: &[f64], w: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; self.st.nz];
+        for ((&r, &c), &v) in self.st.jrow.iter().zip(&self.st.jcol).zip(jnz) {
+            out[c] += v * w[r];
+        }
+        out
+    }
+
+    fn evaluate(&mut self, z: &[f64], p: &[f64], zc: &[f64]) -> Result<Option<Point>, Failure> {
+        let st = &self.st;
+        let (mut g, mut jnz, mut grad0) = (vec![0.0; self.ng], vec![0.0; st.jrow.len()], vec![0.0; st.nz]);
+        self.oracle.jac_g(z, p, &mut g, &mut jnz).map_err(Failure::Error)?;
+        self.oracle.grad_f(z, p, &mut grad0).map_err(Failure::Error)?;
+        let f = self.oracle.f(z, p).map_err(Failure::Error)?;
+        let d = self.distances_at(z, &g);
+        let st = &self.st;
+        let mut sq = 0.0;
+        for ((o, &zi), &ci) in grad0.iter_mut().zip(z).zip(zc) {
+            *o += st.eps2 * (zi - ci);
+            sq += (zi - ci) * (zi - ci);
+        }
+        let h_eq: Vec<f64> = st.eq.iter().zip(&st.eq_rhs).map(|(&r, b)| g[r] - b).collect();
+        let f0 = f + st.eps2 / 2.0 * sq;
+        let finite = jnz.iter().chain(&d).chain(&grad0).chain(&h_eq).all(|v| v.is_finite()) && f0.is_finite();
+        Ok(finite.then(|| Point { z: z.to_vec(), jnz, d, h_eq, grad0, f0 }))
+    }
+
+    fn distances_at(&self, z: &[f64], g: &[f64]) -> Vec<f64> {
+        let st = &self.st;
+        let values = st.rows.iter().map(|&r| g[r]).chain(st.xb.iter().map(|&v| z[v]));
+        values.zip(st.sign.iter().zip(&st.bound)).map(|(v, (s, b))| s * (v - b)).collect()
+    }
+
+    /// The distances `d(z)` of every inequality and the Jacobian's nonzeros at `z`.
+    pub fn distances(&mut self, z: &[f64], p: &[f64]) -> Result<(Vec<f64>, Vec<f64>), Failure> {
+        if z.len() != self.st.nz {
+            return Err(Failure::Error(format!("z needs {} values", self.st.nz)));
+        }
+        let (mut g, mut jnz) = (vec![0.0; self.ng], vec![0.0; self.st.jrow.len()]);
+        self.oracle.jac_g(z, p, &mut g, &mut jnz).map_err(Failure::Error)?;
+        Ok((self.distances_at(z, &g), jnz))
+    }
+
+    /// The multipliers on the rows of `g`: `lam` on the equality rows, `-sign beta` on the others.
+    fn on_g(&self, lam: &[f64], beta: &[f64]) -> Vec<f64> {
+        let mut on_g = vec![0.0; self.ng];
+        for (k, &r) in self.st.rows.iter().enumerate() {
+            on_g[r] -= self.st.sign[k] * beta[k];
+        }
+        for (&r, &l) in self.st.eq.iter().zip(lam) {
+            on_g[r] = l;
+        }
+        on_g
+    }
+
+    /// `grad_z (f + eps2/2 |z - zc|^2 + lam' h_eq - beta' d)` and the multipliers on `g`.
+    fn stationarity(&self, pt: &Point, lam: &[f64], beta: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let on_g = self.on_g(lam, beta);
+        let mut out = self.jt(&pt.jnz, &on_g);
+        let n_in = self.n_in();
+        for (o, g) in out.iter_mut().zip(&pt.grad0) {
+            *o += g;
+        }
+        for (k, &v) in self.st.xb.iter().enumerate() {
+            out[v] -= self.st.sign[n_in + k] * beta[n_in + k];
+        }
+        (out, on_g)
+    }
+
+    /// `sum_i v_i grad d_i` for Jacobian nonzeros `jnz` (their absolute values for `noise`).
+    fn grad_d(&self, jnz: &[f64], v: &[f64], signed: bool) -> Vec<f64> {
+        let n_in = self.n_in();
+        let sv: Vec<f64> = v.iter().zip(&self.st.sign).map(|(x, s)| if signed { s * x } else { *x }).collect();
+        let mut w = vec![0.0; self.ng];
+        for (k, &r) in self.st.rows.iter().enumerate() {
+            w[r] += sv[k];
+        }
+        let mut out = self.jt(jnz, &w);
+        for (k, &var) in self.st.xb.iter().enumerate() {
+            out[var] += sv[n_in + k];
+        }
+        out
+    }
+
+    /// The change of the distances along `dz`, linearised.
+    fn distance_change(&self, pt: &Point, dz: &[f64]) -> Vec<f64> {
+        let mut jdz = vec![0.0; self.ng];
+        for ((&r, &c), &v) in self.st.jrow.iter().zip(&self.st.jcol).zip(&pt.jnz) {
+            jdz[r] += v * dz[c];
+        }
+        let values = self.st.rows.iter().map(|&r| jdz[r]).chain(self.st.xb.iter().map(|&v| dz[v]));
+        values.zip(&self.st.sign).map(|(v, s)| s * v).collect()
+    }
+
+    fn exact(&self, pt: &Point, lam: &[f64]) -> Option<Exact> {
+        if !pt.d.iter().all(|&d| d > 0.0) {
+            return None;
+        }
+        let eps1 = self.st.eps1;
+        let beta: Vec<f64> = pt.d.iter().map(|d| eps1 / d).collect();
+        let (grad, on_g) = self.stationarity(pt, lam, &beta);
+        let inf = inf_norm(&grad).max(inf_norm(&pt.h_eq));
+        let norm = norm2(grad.iter().chain(&pt.h_eq).copied());
+        let mut noise = STALL;
+        if STALL < inf && inf <= NOISE_MAX {
+            // Rounding of the barrier terms: d is known to eps_mach (|g| + |b|) (admpcc.interior).
+            let spread: Vec<f64> = pt.d.iter().zip(self.st.sign.iter().zip(&self.st.bound))
+                .map(|(&d, (&s, &b))| 100.0 * 2.2e-16 * eps1 * ((s * d + b).abs() + b.abs()) / (d * d)).collect();
+            let abs_j: Vec<f64> = pt.jnz.iter().map(|v| v.abs()).collect();
+            noise = noise.max(inf_norm(&self.grad_d(&abs_j, &spread, false)));
+        }
+        Some(Exact { inf, norm, noise, on_g })
+    }
+
+    /// Norm of the interior-point residual: stationarity, `h_eq`, `d - s`, `beta - mu / s`.
+    fn ip_norm(&self, pt: &Point, lam: &[f64], s: &[f64], beta: &[f64], mu: f64) -> f64 {
+        let (r_z, _) = self.stationarity(pt, lam, beta);
+        let gap = pt.d.iter().zip(s).map(|(d, s)| d - s);
+        let comp = beta.iter().zip(s).map(|(b, s)| b - mu / s);
+        norm2(r_z.into_iter().chain(pt.h_eq.iter().copied()).chain(gap).chain(comp))
+    }
+
+    /// The residual of `P_j` at `(z, lam)` (`None` unless strictly interior), with the
+    /// Jacobian's nonzeros and distances there.
+    pub fn residual(&mut self, z: &[f64], lam: &[f64], p: &[f64], zc: &[f64]) -> Result<Option<(Exact, Vec<f64>, Vec<f64>)>, Failure> {
+        self.check_sizes(z, lam, zc)?;
+        Ok(match self.evaluate(z, p, zc)? {
+            Some(pt) => self.exact(&pt, lam).map(|ex| (ex, pt.jnz, pt.d)),
+            None => None,
+        })
+    }
+
+    fn check_sizes(&self, z: &[f64], lam: &[f64], zc: &[f64]) -> Result<(), Failure> {
+        if z.len() != self.st.nz || zc.len() != self.st.nz || lam.len() != self.st.eq.len() {
+            return Err(Failure::Error(format!("z and z_prev need {} values and lam {}", self.st.nz, self.st.eq.len())));
+        }
+        Ok(())
+    }
+
+    /// Newton's method from `(z, lam)` (`admpcc.interior.InteriorPoint._newton` documents the
+    /// start, step, line search and stopping rules): `beta` the barrier multipliers of the
+    /// `P_j` solution the start comes from, else the solver's `dual`; `mu0` the start of a
+    /// barrier continuation.
+    #[allow(clippy::too_many_arguments)]
+    pub fn solve(&mut self, z: &[f64], lam: &[f64], p: &[f64], zc: &[f64], tol: f64, max_iter: usize,
+                 beta: Option<&[f64]>, dual: Option<&[f64]>, mu0: Option<f64>) -> Result<Solution, Failure> {
+        self.check_sizes(z, lam, zc)?;
+        let m = self.st.sign.len();
+        if beta.is_some_and(|b| b.len() != m) || dual.is_some_and(|b| b.len() != m) {
+            return Err(Failure::Error(format!("beta and dual need {m} values")));
+        }
+        let eps1 = self.st.eps1;
+        let mut pt = self.evaluate(z, p, zc)?.ok_or_else(|| Failure::Newton("the functions are not finite at the start".into()))?;
+        let mut mu = mu0.map_or(eps1, |m| m.max(eps1));
+        let mut s: Vec<f64> = match beta {
+            None => pt.d.iter().zip(&self.st.floor).map(|(d, f)| d.max(*f)).collect(),
+            Some(b) => pt.d.iter().zip(b).map(|(d, b)| d.max(eps1 / b)).collect(),
+        };
+        let mut beta: Vec<f64> = match beta.or(dual) {
+            None => s.iter().map(|s| mu / s).collect(),
+            Some(k) => k.iter().zip(&s).map(|(k, s)| k.max(mu / s)).collect(),
+        };
+        let mut lam = lam.to_vec();
+        let (mut nu, mut last) = (0.0f64, f64::INFINITY);
+        let mut norm = self.ip_norm(&pt, &lam, &s, &beta, mu);
+        let mut ex = None;
+        let mut it = 0;
+        while it <= max_iter {
+            ex = if mu == eps1 { self.exact(&pt, &lam) } else { None };
+            if let Some(e) = &ex {
+                let stalled = e.inf <= e.noise && e.norm > 0.5 * last;
+                if e.inf <= tol || stalled {
+                    return Ok(self.finish(pt, lam, ex.unwrap(), it));
+                }
+            }
+            last = ex.as_ref().map_or(f64::INFINITY, |e| e.norm);
+            if it == max_iter {
+                break;
+            }
+            let (r_z, _) = self.stationarity(&pt, &lam, &beta);
+            let r_c: Vec<f64> = pt.d.iter().zip(&s).map(|(d, s)| d - s).collect();
+            if mu > eps1 {
+                let comp = beta.iter().zip(&s).fold(0.0f64, |m, (b, s)| m.max((b * s - mu).abs()));
+                if inf_norm(&r_z).max(inf_norm(&pt.h_eq)).max(inf_norm(&r_c)).max(comp) <= 10.0 * mu {
+                    mu = (mu / 10.0).max(eps1);
+                    norm = self.ip_norm(&pt, &lam, &s, &beta, mu);
+                }
+            }
+            let sigma: Vec<f64> = beta.iter().zip(&s).map(|(b, s)| b / s).collect();
+            let primal: Vec<f64> = s.iter().map(|s| mu / s).collect();
+            let on_g = self.on_g(&lam, &primal);
+            self.oracle.hess_l(&pt.z, p, &on_g, &mut self.hnz).map_err(Failure::Error)?;
+            self.assembly.assemble(&self.hnz, &pt.jnz, &sigma, &mut self.data);
+            let v: Vec<f64> = (0..m).map(|i| beta[i] - primal[i] + sigma[i] * r_c[i]).collect();
+            let gd = self.grad_d(&pt.jnz, &v, true);
+            let mut dw: Vec<f64> = r_z.iter().zip(&gd).map(|(a, b)| -(a + b)).chain(pt.h_eq.iter().map(|h| -h)).collect();
+            self.kkt.factor(&self.data).map_err(|e| Failure::Singular(format!("KKT matrix is singular: {e}")))?;
+            self.kkt.solve(&mut dw, 1).map_err(Failure::Error)?;
+            if !dw.iter().all(|v| v.is_finite()) {
+                return Err(Failure::Singular("KKT matrix is singular: non-finite Newton step".into()));
+            }
+            let (dz, dlam) = dw.split_at(self.st.nz);
+            let ds: Vec<f64> = self.distance_change(&pt, dz).iter().zip(&r_c).map(|(a, b)| a + b).collect();
+            let dbeta: Vec<f64> = (0..m).map(|i| primal[i] - beta[i] - sigma[i] * ds[i]).collect();
+            let t = step_to_boundary(&beta, &dbeta);
+            let beta_t: Vec<f64> = beta.iter().zip(&dbeta).map(|(b, d)| b + t * d).collect();
+            let lam_max = lam.iter().zip(dlam).fold(0.0f64, |m, (l, d)| m.max((l + d).abs()));
+            let beta_max = beta_t.iter().fold(f64::NEG_INFINITY, |m, &b| m.max(b));
+            nu = nu.max(1.1 * lam_max.max(beta_max) + 1.0);
+            match self.line_search(&pt, &lam, &s, &beta_t, norm, (dz, dlam, &ds), nu, mu, p, zc)? {
+                None => {
+                    if let Some(e) = ex.take() {
+                        if e.inf <= e.noise {
+                            return Ok(self.finish(pt, lam, e, it));
+                        }
+                        ex = Some(e);
+                    }
+                    break;
+                }
+                Some((alpha, trial, t_norm)) => {
+                    for (l, d) in lam.iter_mut().zip(dlam) {
+                        *l += alpha * d;
+                    }
+                    for i in 0..m {
+                        s[i] = if trial.d[i] > 0.0 { trial.d[i] } else { s[i] + alpha * ds[i] };
+                        beta[i] = beta_t[i].max(mu / (KAPPA * s[i])).min(KAPPA * mu / s[i]);
+                    }
+                    pt = trial;
+                    norm = t_norm;
+                }
+            }
+            it += 1;
+        }
+        let inf = ex.map_or(f64::NAN, |e| e.inf);
+        Err(Failure::Newton(format!("no convergence in {it} iterations, |r|_inf {inf:.2e}")))
+    }
+
+    fn finish(&self, pt: Point, lam: Vec<f64>, ex: Exact, iterations: usize) -> Solution {
+        Solution { z: pt.z, lam, iterations, inf: ex.inf, norm: ex.norm, noise: ex.noise, on_g: ex.on_g,
+                   jnz: pt.jnz, d: pt.d }
+    }
+
+    /// Backtracking from the fraction-to-boundary step: `(alpha, point, norm)` or `None`.
+    #[allow(clippy::too_many_arguments)]
+    fn line_search(&mut self, pt: &Point, lam: &[f64], s: &[f64], beta_t: &[f64], norm: f64,
+                   step: (&[f64], &[f64], &[f64]), nu: f64, mu: f64, p: &[f64], zc: &[f64])
+                   -> Result<Option<(f64, Point, f64)>, Failure> {
+        let (dz, dlam, ds) = step;
+        let l1 = |pt: &Point, s: &[f64]| -> f64 {
+            pt.h_eq.iter().map(|h| h.abs()).sum::<f64>() + pt.d.iter().zip(s).map(|(d, s)| (d - s).abs()).sum::<f64>()
+        };
+        let log_s = |s: &[f64]| s.iter().map(|v| v.ln()).sum::<f64>();
+        let infeas = l1(pt, s);
+        let merit = pt.f0 - mu * log_s(s) + nu * infeas;
+        let slope = pt.grad0.iter().zip(dz).map(|(g, d)| g * d).sum::<f64>()
+            - mu * ds.iter().zip(s).map(|(d, s)| d / s).sum::<f64>() - nu * infeas;
+        let longest = step_to_boundary(s, ds);
+        let mut alpha = longest;
+        while alpha >= 1e-8 * longest {
+            let z: Vec<f64> = pt.z.iter().zip(dz).map(|(z, d)| z + alpha * d).collect();
+            if let Some(trial) = self.evaluate(&z, p, zc)? {
+                let s_t: Vec<f64> = s.iter().zip(ds).map(|(s, d)| s + alpha * d).collect();
+                let lam_t: Vec<f64> = lam.iter().zip(dlam).map(|(l, d)| l + alpha * d).collect();
+                let t_norm = self.ip_norm(&trial, &lam_t, &s_t, beta_t, mu);
+                let t_merit = trial.f0 - mu * log_s(&s_t) + nu * l1(&trial, &s_t);
+                if t_norm <= (1.0 - 1e-4 * alpha) * norm || (slope < 0.0 && t_merit <= merit + 1e-4 * alpha * slope) {
+                    return Ok(Some((alpha, trial, t_norm)));
+                }
+            }
+            alpha /= 2.0;
+        }
+        Ok(None)
+    }
+}
