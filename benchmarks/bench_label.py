@@ -3,10 +3,10 @@
 The states come from the plain MPCC driving Oschersleben x 0.25 on the Rust plant at
 ``mu = 1.2`` (not timed); a state where the first rollout's ``P_j`` cannot be solved gives no
 label and is listed under ``failed``. Per label: wall time, the share spent in NLP solves (the MPCC's
-FATROP solves of the first rollout and every ``P_j`` Newton or IPOPT solve) and in sensitivities
+FATROP solves of the first rollout and every ``P_j`` Newton solve) and in sensitivities
 (IFT and tangents of the accepted rollouts that another step follows, the plant's Jacobians and
 the closed-loop propagation) of the rollouts that finished (the rest is rollouts abandoned when
-a ``P_j`` solve failed), Newton iterations, IPOPT fallbacks, rollouts re-centred
+a ``P_j`` solve failed), Newton iterations, fallback continuations, rollouts re-centred
 at the MPCC's solutions from some stage on (:mod:`admpcc.diff_mpcc`), rejected candidates, and
 ``l`` before and after.
 
@@ -54,7 +54,7 @@ def run(n_states: int = 4, H: int = H_DEFAULT, n_iter: int = 10, mu: float = 1.2
 
 def format_table(result: dict) -> str:
     lines = [f"{'theta m':>8} {'vx':>6} {'s/label':>8} {'solve s':>8} {'sens s':>7} {'Newton':>7} "
-             f"{'IPOPT':>6} {'recent':>6} {'reject':>6} {'l first':>10} {'l best':>10}  q"]
+             f"{'fallbk':>6} {'recent':>6} {'reject':>6} {'l first':>10} {'l best':>10}  q"]
     for lab in result["labels"]:
         lines.append(f"{lab['theta']:8.1f} {lab['vx']:6.2f} {lab['seconds']:8.2f} {lab['solve_s']:8.2f} "
                      f"{lab['sensitivity_s']:7.2f} {lab['newton_iterations']:7d} {lab['fallbacks']:6d} "

@@ -28,7 +28,7 @@ last accepted one, stage by stage, and starts from their first-order prediction
 Algorithm 1 (``recentre``) a stage where that fails (``RECENTRE_AFTER`` Newton iterations,
 then the barrier continuation), and every later stage of the rollout, is centred at the MPCC's
 solution as in a first rollout (the MPCC warm-started along the loop): without this the
-rollout was lost (IPOPT fallbacks of 0.3-0.9 s, then a failed solve, on most candidates);
+rollout was lost (fallbacks of 0.3-0.9 s, then a failed solve, on most candidates);
 going back to the old centres at the next stage failed 3 times as often (runs of hard stages)
 and cost a third more. The gradient stays exact: each stage's centre is held fixed either
 way. The finite-difference checks do not re-centre, so that ``l(q)`` is one smooth function.
@@ -100,7 +100,7 @@ class Rollout:
     solve_s: float = 0.0
     sensitivity_s: float = 0.0
     newton_iterations: int = 0
-    fallbacks: int = 0  # stages that IPOPT solved, Newton's method having failed
+    fallbacks: int = 0  # stages that the fallback continuation solved (SmoothedMPCC.solve)
     recentred: int | None = None  # the first stage centred at the MPCC's solution (recentre)
     stages: list = field(default_factory=list)  # per stage dg/dx, dg/du, dl_i/dx, dl_i/dθ, dl_i/dv
 
@@ -109,7 +109,7 @@ class Rollout:
 class Optimization:
     """Algorithm 1's trace: per rollout the ``q`` evaluated, its ``l`` (``inf``: a solve failed)
     and whether it was accepted; ``q``, ``loss`` the best; times of solves and sensitivities,
-    Newton iterations, IPOPT fallbacks and re-centred rollouts of the rollouts that finished."""
+    Newton iterations, fallbacks and re-centred rollouts of the rollouts that finished."""
 
     q: np.ndarray
     loss: float
@@ -152,7 +152,7 @@ class DiffMPCC:
         ``Rollout`` that produced ``centres``, for the first-order warm start. ``tol``: Newton's
         tolerance on ``|r|_inf``. ``recentre``: from the first stage where ``P_j`` with the
         given centre fails, the MPCC's solutions are the centres (module docstring); else
-        that failure raises ``NewtonFailure`` (``P_j`` unsolved, IPOPT included), as may
+        that failure raises ``NewtonFailure`` (``P_j`` unsolved, fallback included), as may
         ``SingularKKT``. Without ``gradient``, :meth:`differentiate` adds it later.
         """
         q, eta = np.asarray(q, dtype=float), np.asarray(eta, dtype=float)
@@ -213,14 +213,14 @@ class DiffMPCC:
     def _centred(self, x, theta, q, eta, centre, predict, i, tol, recentre, continuation=False):
         """``P_j`` at one stage with the previous rollout's solution ``centre`` as proximal
         centre, from its first-order prediction (module docstring). With ``recentre`` the first
-        Newton attempt is cut at ``RECENTRE_AFTER`` iterations and IPOPT is not tried (the
+        Newton attempt is cut at ``RECENTRE_AFTER`` iterations and the fallback is not tried (the
         caller re-centres instead)."""
         start = {"lam": centre.lam, "beta": centre.beta}
         if predict is not None and centre.dz is not None:
             dp = np.concatenate([q - predict.q, x - predict.x[i], [theta - predict.theta[i]]])
             start.update(start=centre.z + centre.shift + centre.dz @ dp,
                          lam=centre.lam + centre.lam_shift + centre.dlam @ dp)
-        limits = {"max_iter": RECENTRE_AFTER, "ipopt": False} if recentre else {}
+        limits = {"max_iter": RECENTRE_AFTER, "fallback": False} if recentre else {}
         return self.smoothed.solve(x, theta, q, eta, centre.z, tol=tol, sensitivities=False,
                                    continuation=continuation, **start, **limits)
 

@@ -81,11 +81,6 @@ class InteriorPoint:
         """
         return self._ip.solve(z, lam, p, zc, tol, max_iter, beta, dual, mu0)
 
-    def _residual(self, z, lam, p, zc) -> dict | None:
-        """The residual of ``P_j`` at ``(z, lam)`` as :meth:`_newton` reports it, or ``None``
-        unless ``z`` is strictly interior."""
-        return self._ip.residual(z, lam, p, zc)
-
     def _distances(self, z, p) -> tuple[np.ndarray, np.ndarray]:
         """The distances ``d(z)`` of every inequality and the Jacobian's nonzeros at ``z``."""
         return self._ip.distances(z, p)

@@ -28,14 +28,16 @@ Function: ``eta``, the expensive part of the dynamics, is not differentiated).
 
 Solve: Newton's method on the primal-dual conditions with slacks (:mod:`admpcc.interior`)
 from a warm start moved inside (:meth:`SmoothedMPCC._interior`); where it fails, the same with
-a barrier continuation from ``MU0``, then IPOPT on ``P_j`` from the same start (tyre and
-look-ahead curvature make the MPCC nonconvex along late steering inputs). It stops at
-``|r|_inf <= tol`` or at the rounding level of ``r``. Both continuation and IPOPT were
-measured on 8 stages (MPCC starts at weights Algorithm 1 reached) where Newton's method failed:
-the continuation solved all 8 in 22-55 iterations (0.18 s in all), IPOPT in 57-86 (2.1 s).
+a barrier continuation from ``MU0``, then (the fallback) from ``MU_FAR`` (tyre and look-ahead
+curvature make the MPCC nonconvex along late steering inputs). It stops at ``|r|_inf <= tol``
+or at the rounding level of ``r``. The fallback was IPOPT on ``P_j`` (from the same start, in
+CasADi's virtual machine): on the 10 stages of the 4 states of ``admpcc bench label`` that
+reached it, IPOPT solved 6 in 0.12-0.39 s each and failed on 4 after 0.42-0.51 s; the
+continuation from ``MU_FAR`` solves 8 of them (2 of IPOPT's failures among them) in
+0.01-0.07 s and fails on the other 2 after 0.09-0.10 s, so IPOPT was removed.
 
-Linear algebra (fixed sparsity pattern, equilibrated sparse QR, Remark 1's check of a singular
-or ill-conditioned ``K``, which raises :class:`SingularKKT`): :mod:`admpcc.kkt`.
+Linear algebra (fixed sparsity pattern, stage-wise Riccati solve, Remark 1's check of a
+singular or ill-conditioned ``K``, which raises :class:`SingularKKT`): :mod:`admpcc.kkt`.
 
 Smoothing parameters, in units of the MPCC's scaled cost ``f`` (``cost_scale`` brings it near 1
 per stage): ``eps1 = 1e-5`` and ``eps2 = 1e-6``. The tightest box the barrier distorts is the
@@ -59,6 +61,7 @@ from .kkt import Buffered, KKTMatrix, SingularKKT, csc, entries  # noqa: F401 (S
 EPS1 = 1e-5
 EPS2 = 1e-6
 MU0, MU0_ITER = 1e-3, 100  # barrier continuation tried when Newton's method fails (_newton)
+MU_FAR, MU_FAR_ITER = 1e-1, 300  # the fallback: a continuation from further up the central path
 N_DIR = 11  # parameter directions of the sensitivities: q (3), x0 (7), theta0 (1)
 @dataclass
 class PjSolution:
@@ -72,7 +75,8 @@ class PjSolution:
     itself (linearisation and proximal centre), the next rollout's problem. ``condition``
     estimates the condition number of the equilibrated ``K`` (``nan`` without sensitivities);
     ``continued`` that the barrier continuation was used (Newton's method at ``eps1`` having
-    failed, or skipped), ``fallback`` that IPOPT solved it, Newton's method having failed;
+    failed, or skipped), ``fallback`` that the continuation from ``MU_FAR`` solved it, that
+    from ``MU0`` having failed;
     ``solve_s`` and ``sensitivity_s`` are the seconds spent in Newton's method and in the IFT;
     ``problem`` keeps what :meth:`SmoothedMPCC.differentiate` needs to add the sensitivities
     later (``solve(..., sensitivities=False)``).
@@ -138,10 +142,8 @@ class SmoothedMPCC(InteriorPoint):
                                 for row in self._rows], dtype=int)
 
     def _build_symbolic(self, nlp: dict, bounds) -> None:
-        """``P_j`` in CasADi SX: ``dr/dp`` for every parameter but ``eta`` (held fixed, it enters
-        only the dynamics), and IPOPT on ``P_j`` (equality rows only, the barrier in the
-        objective) as the fallback of Newton's method: its inertia correction and filter line
-        search reach a solution from starts where the plain Newton iteration stalls."""
+        """``dr/dp`` of ``P_j`` in CasADi SX, for every parameter but ``eta`` (held fixed, it enters
+        only the dynamics)."""
         lbg, ubg, lbx, ubx = bounds
         z, lam = ca.SX.sym("z", self.nz), ca.SX.sym("lam", self.neq)
         p, zc = ca.SX.sym("p", nlp["p"].numel()), ca.SX.sym("zc", self.nz)
@@ -154,13 +156,8 @@ class SmoothedMPCC(InteriorPoint):
         self._p_cols = np.setdiff1d(np.arange(p.numel()), self.layout["p_eta"])
         fn = ca.Function("kkt_p", [z, lam, p, zc], [ca.jacobian(r, p[self._p_cols.tolist()])])
         self._rp, self._rp_matrix = Buffered(fn), csc(fn.sparsity_out(0))
-        self._fallback = ca.nlpsol("pj", "ipopt", {"x": z, "p": ca.vertcat(p, zc), "f": f_bar, "g": h_eq},
-                                   {"print_time": False, "show_eval_warnings": False, "ipopt": {
-                                       "print_level": 0, "sb": "yes", "tol": 1e-9, "max_iter": 100,
-                                       "acceptable_tol": 1e-6, "acceptable_iter": 5,
-                                       "nlp_scaling_method": "none", "linear_solver": "mumps"}})
 
-    # -- start and fallback ----------------------------------------------------------------
+    # -- start ------------------------------------------------------------------------------
     def _interior(self, z: np.ndarray, p: np.ndarray, beta) -> np.ndarray:
         """``z`` moved strictly inside. Without ``beta``: each inequality closer than ``PUSH``
         (relative) goes to that distance. With the barrier multipliers ``beta`` of the solution
@@ -187,18 +184,6 @@ class SmoothedMPCC(InteriorPoint):
             raise_by[self._jcol[a]] = max(raise_by[self._jcol[a]], (target[k] - d[k]) / coef)
         return z + raise_by
 
-    def _ipopt(self, z, lam, p, zc, beta) -> dict:
-        """``P_j`` by IPOPT from ``z`` moved inside (:meth:`_interior`); as :meth:`_newton` returns."""
-        sol = self._fallback(x0=z, lam_g0=lam, p=np.concatenate([p, zc]),
-                             lbg=0.0, ubg=0.0)
-        stats = self._fallback.stats()
-        z, lam = sol["x"].full().ravel(), sol["lam_g"].full().ravel()
-        res = self._residual(z, lam, p, zc) if np.all(np.isfinite(z)) and np.all(np.isfinite(lam)) else None
-        # Judged by r itself: IPOPT's own test may miss its tolerance at the rounding level.
-        if res is None or res["inf"] > res["noise"]:
-            raise NewtonFailure(f"P_j unsolved (Newton, then IPOPT: {stats['return_status']})")
-        return {**res, "z": z, "lam": lam, "iterations": stats["iter_count"]}
-
     # -- the smoothed policy and its sensitivities ---------------------------------------------
     def multipliers(self, lam_x: np.ndarray, lam_g: np.ndarray):
         """The solver's multipliers (CasADi's signs) as ``(lam, dual)`` for :meth:`solve`."""
@@ -207,7 +192,7 @@ class SmoothedMPCC(InteriorPoint):
 
     def solve(self, x0, theta0: float, q, eta, z_prev: np.ndarray, *, start=None, lam=None,
               beta=None, dual=None, tol: float = 1e-8, max_iter: int = 40,
-              sensitivities: bool = True, ipopt: bool = True, continuation: bool = False) -> PjSolution:
+              sensitivities: bool = True, fallback: bool = True, continuation: bool = False) -> PjSolution:
         """Solve ``P_j`` at ``(x0, theta0, q, eta)`` with proximal centre ``z_prev``.
 
         The reference is linearised along ``z_prev`` (as :meth:`MPCC.solve` does along its warm
@@ -217,9 +202,10 @@ class SmoothedMPCC(InteriorPoint):
         start comes from (its distances to the bounds are restored, :meth:`_interior`) or the
         solver's ``dual`` multipliers of the MPCC solution it is (:meth:`multipliers`), which
         start the primal-dual iteration. ``tol`` bounds ``|r|_inf``; if Newton's method fails
-        (or at once with ``continuation``), the continuation, then IPOPT (unless ``ipopt`` is
-        False: then the ``NewtonFailure`` is raised) solve ``P_j`` from the same start; the
-        result's ``continued`` and ``fallback`` tell which did). With ``sensitivities`` the
+        (or at once with ``continuation``), the continuation from ``MU0``, then (unless
+        ``fallback`` is False: then the ``NewtonFailure`` is raised) that from ``MU_FAR`` solve
+        ``P_j`` from the same start; the result's ``continued`` and ``fallback`` tell which
+        did). With ``sensitivities`` the
         result carries ``dz/dq``, ``dz/dx0`` and ``dz/dtheta0`` by the implicit function
         theorem (else :meth:`differentiate` adds them later).
         """
@@ -232,7 +218,7 @@ class SmoothedMPCC(InteriorPoint):
         z[lay["x_state0"]] = x0
         z = self._interior(z, p, beta)
         lam = np.zeros(self.neq) if lam is None else np.asarray(lam, dtype=float)
-        used_ipopt, continued = False, continuation
+        far, continued = False, continuation
         if not continuation:
             try:
                 res = self._newton(z, lam, p, z_prev, tol, max_iter, beta, dual)
@@ -242,12 +228,12 @@ class SmoothedMPCC(InteriorPoint):
             try:
                 res = self._newton(z, lam, p, z_prev, tol, MU0_ITER, beta, dual, MU0)
             except NewtonFailure:
-                if not ipopt:
+                if not fallback:
                     raise
-                res = self._ipopt(z, lam, p, z_prev, beta)
-                used_ipopt = True
+                res = self._newton(z, lam, p, z_prev, tol, MU_FAR_ITER, beta, dual, MU_FAR)
+                far = True
         sol = PjSolution(z=res["z"], lam=res["lam"], beta=self.eps1 / res["d"], p=p,
-                         iterations=res["iterations"], residual=res["inf"], fallback=used_ipopt,
+                         iterations=res["iterations"], residual=res["inf"], fallback=far,
                          continued=continued,
                          problem=(np.array(x0, dtype=float), float(theta0), np.array(q, dtype=float),
                                   np.array(eta, dtype=float), z_prev, res["on_g"], res["jnz"], res["d"]))

@@ -79,11 +79,11 @@ struct Point {
 }
 
 /// The exact residual of `P_j` (barrier multipliers `eps1 / d`).
-pub struct Exact {
-    pub inf: f64,
-    pub norm: f64,
-    pub noise: f64,
-    pub on_g: Vec<f64>,
+struct Exact {
+    inf: f64,
+    norm: f64,
+    noise: f64,
+    on_g: Vec<f64>,
 }
 
 fn norm2(v: impl Iterator<Item = f64>) -> f64 {
@@ -252,16 +252,6 @@ impl<O: Oracle> Newton<O> {
         let gap = pt.d.iter().zip(s).map(|(d, s)| d - s);
         let comp = beta.iter().zip(s).map(|(b, s)| b - mu / s);
         norm2(r_z.into_iter().chain(pt.h_eq.iter().copied()).chain(gap).chain(comp))
-    }
-
-    /// The residual of `P_j` at `(z, lam)` (`None` unless strictly interior), with the
-    /// Jacobian's nonzeros and distances there.
-    pub fn residual(&mut self, z: &[f64], lam: &[f64], p: &[f64], zc: &[f64]) -> Result<Option<(Exact, Vec<f64>, Vec<f64>)>, Failure> {
-        self.check_sizes(z, lam, zc)?;
-        Ok(match self.evaluate(z, p, zc)? {
-            Some(pt) => self.exact(&pt, lam).map(|ex| (ex, pt.jnz, pt.d)),
-            None => None,
-        })
     }
 
     fn check_sizes(&self, z: &[f64], lam: &[f64], zc: &[f64]) -> Result<(), Failure> {

@@ -742,16 +742,6 @@ impl PjNewton {
         let (d, jnz) = self.inner.distances(&values(&z), &values(&p)).map_err(failure)?;
         Ok((vector(py, d), vector(py, jnz)))
     }
-
-    /// The residual of `P_j` at `(z, lam)`: a dict of inf, norm, noise, on_g, jnz, d, or None
-    /// where `z` is not strictly interior.
-    fn residual<'py>(&mut self, py: Python<'py>, z: ArrayIn<'py>, lam: ArrayIn<'py>, p: ArrayIn<'py>, zc: ArrayIn<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        let out = self.inner.residual(&values(&z), &values(&lam), &values(&p), &values(&zc)).map_err(failure)?;
-        out.map(|(ex, jnz, d)| {
-            solution_dict(py, Solution { z: Vec::new(), lam: Vec::new(), iterations: 0, inf: ex.inf, norm: ex.norm,
-                                         noise: ex.noise, on_g: ex.on_g, jnz, d })
-        }).transpose()
-    }
 }
 
 #[pymodule]
