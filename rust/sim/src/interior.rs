@@ -319,7 +319,7 @@ impl<O: Oracle> Newton<O> {
             let gd = self.grad_d(&pt.jnz, &v, true);
             let mut dw: Vec<f64> = r_z.iter().zip(&gd).map(|(a, b)| -(a + b)).chain(pt.h_eq.iter().map(|h| -h)).collect();
             self.kkt.factor(&self.data).map_err(|e| Failure::Singular(format!("KKT matrix is singular: {e}")))?;
-            self.kkt.solve(&mut dw, 1).map_err(Failure::Error)?;
+            self.kkt.solve(&mut dw, 1, false).map_err(Failure::Error)?;
             if !dw.iter().all(|v| v.is_finite()) {
                 return Err(Failure::Singular("KKT matrix is singular: non-finite Newton step".into()));
             }

@@ -380,8 +380,9 @@ impl StageKkt {
     }
 
     /// `K^-1 B` for the last factorised `K`: `B` holds `cols` columns of `dim` values, one after
-    /// another, and is overwritten by the solution (one refinement step each, module docs).
-    pub fn solve(&mut self, b: &mut [f64], cols: usize) -> Result<(), String> {
+    /// another, and is overwritten by the solution; `refine`: one refinement step each (module
+    /// docs; a Newton step does without it).
+    pub fn solve(&mut self, b: &mut [f64], cols: usize, refine: bool) -> Result<(), String> {
         if self.data.is_empty() {
             return Err("solve before factor".into());
         }
@@ -392,6 +393,10 @@ impl StageKkt {
         let (mut x, mut dx, mut r) = (vec![0.0; dim], vec![0.0; dim], vec![0.0; dim]);
         for col in b.chunks_exact_mut(dim) {
             self.substitute(col, &mut x);
+            if !refine {
+                col.copy_from_slice(&x);
+                continue;
+            }
             r.copy_from_slice(col);
             for c in 0..dim {
                 for idx in self.indptr[c]..self.indptr[c + 1] {
@@ -530,7 +535,7 @@ mod tests {
             kkt.factor(&data).unwrap();
             let b: Vec<f64> = (0..2 * dim).map(|i| ((i * 7919) % 13) as f64 - 6.0).collect();
             let mut x = b.clone();
-            kkt.solve(&mut x, 2).unwrap();
+            kkt.solve(&mut x, 2, true).unwrap();
             for col in 0..2 {
                 for r in 0..dim {
                     let kx: f64 = (0..dim).map(|c| k[r][c] * x[col * dim + c]).sum();
@@ -560,7 +565,7 @@ mod tests {
         assert!(kkt.dense.is_some());
         let b: Vec<f64> = (0..dim).map(|i| (i % 5) as f64 - 2.0).collect();
         let mut x = b.clone();
-        kkt.solve(&mut x, 1).unwrap();
+        kkt.solve(&mut x, 1, true).unwrap();
         for r in 0..dim {
             let kx: f64 = (0..dim).map(|c| k[r][c] * x[c]).sum();
             assert!((kx - b[r]).abs() < 1e-9, "row {r}: {kx} vs {}", b[r]);

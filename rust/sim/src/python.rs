@@ -680,7 +680,7 @@ impl KKT {
         let stages = &mut self.stages;
         py.detach(|| {
             stages.factor(&dv)?;
-            stages.solve(&mut b, cols)
+            stages.solve(&mut b, cols, true)
         }).map_err(SingularKKT::new_err)?;
         let out: Vec<f64> = (0..cols * dim).map(|j| b[(j % cols) * dim + j / cols]).collect();
         let arr = out.into_pyarray(py);
