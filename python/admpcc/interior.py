@@ -1,9 +1,10 @@
 """Newton's method on the smoothed MPCC ``P_j`` (:mod:`admpcc.sensitivity`): a primal-dual
 interior-point method with a fixed barrier ``eps1``, run by the Rust core
 (:class:`admpcc._sim.PjNewton`) on the MPCC's compiled CasADi functions and the stage-wise
-KKT solve of :mod:`admpcc.kkt`, so that an iteration costs no Python (measured on the 4 states
-of ``admpcc bench label``: about 1150 us per Newton iteration of a label before, with Python
-driving the same functions and a CasADi QR, against XXX us).
+KKT solve of :mod:`admpcc.kkt`, so that an iteration costs no Python: about 310 us, most of it
+the compiled Hessian (100 us) and Jacobian (65 us). Measured on the label at theta 323.8 m of
+``admpcc bench label`` (10200-10250 Newton iterations each way): 9.05 s with this iteration in
+Python over the same functions and KKT solve, 6.76 s here.
 
 The conditions of ``P_j`` with a slack ``s_i > 0`` and a multiplier ``beta_i > 0`` per
 inequality (distance ``d_i(z) = -h_in,i``)::

@@ -1,0 +1,108 @@
+//! Newton's method on `P_j` (`interior`) on a three-stage toy problem.
+
+use admpcc_sim::interior::{Failure, Newton, Oracle, Structure};
+use admpcc_sim::kkt::{Assembly, StageKkt};
+use std::collections::BTreeMap;
+
+/// Three stages `(z_i, w_i)` of one state and one input: `z_0 = 1`, `z_{i+1} = z_i + w_i +
+/// 0.1 sin z_i`, cost `sum (z_i - 2)^2 + c_i w_i^2` (`c = 10, 0.1, 0.1`), the row `w_1 <= 0.3` (row 3 of g) and
+/// the bound `w_2 >= 0`. Jacobian nonzeros in the order of `JAC`.
+struct Toy;
+const C: [f64; 3] = [10.0, 0.1, 0.1];
+const JAC: [(usize, usize); 9] = [(0, 0), (0, 1), (0, 2), (1, 0), (2, 2), (2, 3), (2, 4), (3, 3), (4, 4)];
+
+impl Oracle for Toy {
+    fn f(&mut self, z: &[f64], _: &[f64]) -> Result<f64, String> {
+        Ok((0..3).map(|i| (z[2 * i] - 2.0).powi(2) + C[i] * z[2 * i + 1].powi(2)).sum())
+    }
+    fn grad_f(&mut self, z: &[f64], _: &[f64], out: &mut [f64]) -> Result<(), String> {
+        for i in 0..3 {
+            out[2 * i] = 2.0 * (z[2 * i] - 2.0);
+            out[2 * i + 1] = 2.0 * C[i] * z[2 * i + 1];
+        }
+        Ok(())
+    }
+    fn jac_g(&mut self, z: &[f64], _: &[f64], g: &mut [f64], jnz: &mut [f64]) -> Result<(), String> {
+        g.copy_from_slice(&[z[2] - z[0] - z[1] - 0.1 * z[0].sin(), z[0], z[4] - z[2] - z[3] - 0.1 * z[2].sin(), z[3], z[4]]);
+        jnz.copy_from_slice(&[-1.0 - 0.1 * z[0].cos(), -1.0, 1.0, 1.0, -1.0 - 0.1 * z[2].cos(), -1.0, 1.0, 1.0, 1.0]);
+        Ok(())
+    }
+    fn hess_l(&mut self, z: &[f64], _: &[f64], on_g: &[f64], out: &mut [f64]) -> Result<(), String> {
+        // Diagonal only: (z_0, w_0, z_1, w_1, z_2, w_2).
+        out.copy_from_slice(&[2.0 + 0.1 * z[0].sin() * on_g[0], 2.0 * C[0], 2.0 + 0.1 * z[2].sin() * on_g[2], 2.0 * C[1],
+                              2.0, 2.0 * C[2]]);
+        Ok(())
+    }
+    fn sizes(&self) -> (usize, usize, usize) {
+        (5, JAC.len(), 6)
+    }
+}
+
+fn newton(eps2: f64) -> Newton<Toy> {
+    // g row 4 (z_2) is not used: the structure takes rows 0-2 as equalities and row 3 as an
+    // inequality; its Jacobian entry still sits in the pattern.
+    let st = Structure { nz: 6, eq: vec![0, 1, 2], eq_rhs: vec![0.0, 1.0, 0.0], rows: vec![3], xb: vec![5],
+                         sign: vec![-1.0, 1.0], bound: vec![0.3, 0.0], floor: vec![1e-9; 2],
+                         jrow: JAC.iter().map(|e| e.0).collect(), jcol: JAC.iter().map(|e| e.1).collect(),
+                         eps1: 1e-5, eps2 };
+    // K's entries, in the order of the assembly's values (kkt::Assembly); equality rows of
+    // K: 6 + (0, 1, 2) for g rows (0, 1, 2).
+    let jeq: Vec<usize> = (0..7).collect();
+    let mut entries: Vec<(usize, usize)> = (0..6).map(|v| (v, v)).collect(); // Hessian
+    entries.push((3, 3)); // barrier outer product of row 3
+    entries.extend((0..6).map(|v| (v, v))); // diagonal
+    let eq_row = |r: usize| 6 + r;
+    entries.extend(jeq.iter().map(|&e| (eq_row(JAC[e].0), JAC[e].1)));
+    entries.extend(jeq.iter().map(|&e| (JAC[e].1, eq_row(JAC[e].0))));
+    let mut pos = BTreeMap::new();
+    for &(r, c) in &entries {
+        pos.insert((c, r), 0);
+    }
+    let (mut indptr, mut indices) = (vec![0; 10], Vec::new());
+    for (k, (&(c, r), slot)) in pos.iter_mut().enumerate() {
+        *slot = k;
+        indices.push(r);
+        indptr[c + 1] = k + 1;
+    }
+    for c in 1..10 {
+        indptr[c] = indptr[c].max(indptr[c - 1]);
+    }
+    let slot = entries.iter().map(|&(r, c)| pos[&(c, r)]).collect();
+    let assembly = Assembly { hused: (0..6).collect(), hoff: vec![], outer: vec![[7, 7, 0]], bounded: vec![5], nz: 6,
+                              eps2, jeq, slot, nnz: indices.len() };
+    let kkt = StageKkt::new(9, indptr, indices, vec![0, 2, 4, 6], 1, vec![6, 8], vec![7]).unwrap();
+    Newton::new(st, Toy, assembly, kkt).unwrap()
+}
+
+#[test]
+fn converges_to_the_barrier_solution() {
+    let mut nt = newton(1e-6);
+    let start = [1.0, 0.0, 1.0, 0.0, 1.0, 0.5];
+    let sol = nt.solve(&start, &[0.0; 3], &[], &start, 1e-10, 40, None, None, None).unwrap();
+    assert!(sol.inf <= 1e-10 && sol.iterations < 20, "{} after {}", sol.inf, sol.iterations);
+    let z = &sol.z;
+    assert!((z[0] - 1.0).abs() < 1e-12);
+    for (a, b) in [(0, 2), (2, 4)] {
+        assert!((z[b] - z[a] - z[a + 1] - 0.1 * z[a].sin()).abs() < 1e-10);
+    }
+    // w_0 is expensive, so w_1 would bring z_2 to 2 (about 0.8) but is held at its bound.
+    assert!(z[3] < 0.3 && z[3] > 0.3 - 1e-3, "{}", z[3]);
+    assert!(sol.d.iter().all(|&d| d > 0.0));
+    // From far up the central path the continuation reaches the same point.
+    let cont = nt.solve(&start, &[0.0; 3], &[], &start, 1e-10, 100, None, None, Some(1e-1)).unwrap();
+    assert!(cont.z.iter().zip(z).all(|(a, b)| (a - b).abs() < 1e-7));
+}
+
+#[test]
+fn reports_bad_sizes_and_failures() {
+    let mut nt = newton(1e-6);
+    let start = [1.0, 0.0, 1.0, 0.0, 1.0, 0.5];
+    assert!(matches!(nt.solve(&start[..5], &[0.0; 3], &[], &start, 1e-10, 40, None, None, None), Err(Failure::Error(_))));
+    assert!(matches!(nt.solve(&start, &[0.0; 3], &[], &start, 1e-10, 40, Some(&[1.0]), None, None), Err(Failure::Error(_))));
+    match nt.solve(&start, &[0.0; 3], &[], &start, 1e-14, 1, None, None, None) {
+        Err(Failure::Newton(m)) => assert!(m.contains("no convergence in 1 iterations"), "{m}"),
+        _ => panic!("one iteration cannot reach 1e-14"),
+    }
+    let nan = [f64::NAN, 0.0, 1.0, 0.0, 1.0, 0.5];
+    assert!(matches!(nt.solve(&nan, &[0.0; 3], &[], &start, 1e-10, 40, None, None, None), Err(Failure::Newton(_))));
+}
