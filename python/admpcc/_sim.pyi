@@ -136,6 +136,22 @@ class BatchSim:
     @property
     def crashed(self) -> list[bool]: ...
 
+class Reference:
+    def __init__(
+        self,
+        x: ArrayLike,
+        y: ArrayLike,
+        dx: ArrayLike,
+        dy: ArrayLike,
+        ddx: ArrayLike,
+        ddy: ArrayLike,
+        w_left: ArrayLike,
+        w_right: ArrayLike,
+        length: float,
+    ) -> None: ...
+    def evaluate(self, theta: ArrayLike) -> tuple[NDArray[np.float64], ...]: ...
+    def refine(self, x: ArrayLike, y: ArrayLike, theta: ArrayLike, max_step: float, iterations: int) -> NDArray[np.float64]: ...
+
 class NewtonFailure(RuntimeError): ...
 class SingularKKT(RuntimeError): ...
 

@@ -2,9 +2,10 @@
 
 ``theta`` is progress along the centre line (arc length, m) and ``Phi`` the tangent angle, as in
 ``admpcc.mpcc``. The arrays come from the Rust core's ``Track.export()``; between grid points the
-position and tangent are cubic Hermite interpolants, cheap enough to evaluate in numpy every
-control period (the per-stage linearisation of ``admpcc.mpcc``, the local progress search of
-SPEC §2 and the braking-speed profile of the terminal rows).
+position and tangent are cubic Hermite interpolants, evaluated by the Rust core
+(:class:`admpcc._sim.Reference`) every control period and every ``P_j`` solve (the per-stage
+linearisation of ``admpcc.mpcc``, the local progress search of SPEC §2); the braking-speed
+profile of the terminal rows is numpy.
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+
+from . import _sim
 
 
 @dataclass(frozen=True)
@@ -60,19 +63,9 @@ class ReferencePath:
         return i0, (i0 + 1) % self.theta.size, s - i0
 
     @cached_property
-    def _table(self):
-        """(x, y, dx, dy) and their slopes per grid cell, stacked for one gather per call."""
-        return (np.stack([self.x, self.y, self.dx, self.dy]),
-                self.ds * np.stack([self.dx, self.dy, self.ddx, self.ddy]))
-
-    def _curve(self, cell):
-        """Cubic Hermite interpolation of ``(x, y, dx, dy)`` in the cells ``cell``."""
-        i0, i1, t = cell
-        val, slope = self._table
-        t2 = t * t
-        t3 = t2 * t
-        return ((2 * t3 - 3 * t2 + 1) * val[:, i0] + (t3 - 2 * t2 + t) * slope[:, i0]
-                + (3 * t2 - 2 * t3) * val[:, i1] + (t3 - t2) * slope[:, i1])
+    def _core(self):
+        return _sim.Reference(self.x, self.y, self.dx, self.dy, self.ddx, self.ddy, self.w_left,
+                              self.w_right, self.length)
 
     def _lerp(self, p, cell):
         i0, i1, t = cell
@@ -84,11 +77,8 @@ class ReferencePath:
 
     def evaluate(self, theta):
         """Position ``xc, yc``, unit tangent ``cos Phi, sin Phi`` and half widths at ``theta``."""
-        cell = self._cell(theta)
-        xc, yc, tx, ty = self._curve(cell)
-        norm = np.hypot(tx, ty)
-        wl, wr = self._lerp(self.w_left, cell), self._lerp(self.w_right, cell)
-        return xc, yc, tx / norm, ty / norm, wl, wr
+        theta = np.asarray(theta, dtype=float)
+        return tuple(v.reshape(theta.shape) for v in self._core.evaluate(theta.ravel()))
 
     def pose(self, theta: float) -> tuple[float, float, float]:
         """Centre-line point and tangent angle at ``theta``, for placing the car on the line."""
@@ -105,23 +95,14 @@ class ReferencePath:
         cand = theta_guess + np.arange(window[0], window[1], self.ds)
         i0 = self._cell(cand)[0]
         th = cand[np.argmin((self.x[i0] - X) ** 2 + (self.y[i0] - Y) ** 2)]
-        return float(np.mod(self._newton(X, Y, th, self.ds, 3), self.length))
+        return float(np.mod(self._core.refine([X], [Y], [th], self.ds, 3)[0], self.length))
 
     def refine(self, X, Y, theta) -> np.ndarray:
         """Nearest-point progress of points ``(X, Y)`` a few metres from their guesses ``theta``
-        (vectorised; the result is not wrapped to one lap)."""
-        return self._newton(np.asarray(X), np.asarray(Y), np.asarray(theta, dtype=float), 2.0, 2)
-
-    def _newton(self, X, Y, th, max_step: float, iterations: int):
-        """Newton steps on the squared distance, each clipped to ``max_step`` metres."""
-        for _ in range(iterations):
-            cell = self._cell(th)
-            xc, yc, tx, ty = self._curve(cell)
-            ex, ey = xc - X, yc - Y
-            hess = (tx * tx + ty * ty + ex * self._lerp(self.ddx, cell)
-                    + ey * self._lerp(self.ddy, cell))
-            th = th - np.clip((ex * tx + ey * ty) / np.maximum(hess, 1e-3), -max_step, max_step)
-        return th
+        (Newton steps on the squared distance, each clipped to 2 m; the result is not wrapped
+        to one lap)."""
+        theta = np.asarray(theta, dtype=float)
+        return self._core.refine(np.ravel(X), np.ravel(Y), theta.ravel(), 2.0, 2).reshape(theta.shape)
 
     def braking_speed(self, a_lat: float, a_brake: float, v_cap: float) -> np.ndarray:
         """Highest speed at each grid point from which every later corner can still be taken.

@@ -1,6 +1,6 @@
 //! admpcc's simulator core: the paper's car (`vehicle`), its discretisation with exact Jacobians
 //! (`integrator`), tracks (`track`), friction surface maps (`surface`), one car (`sim`) and many
-//! cars in parallel (`batch`); for the MPCC's smoothed problem `P_j`, the stage-wise KKT solve
+//! cars in parallel (`batch`); the MPCC's reference path (`reference`); for its smoothed problem `P_j`, the stage-wise KKT solve
 //! (`kkt`) and Newton's method (`interior`) on its compiled CasADi functions (`casadi`). Pure Rust; the Python binding lives in `python.rs` alone.
 
 pub mod batch;
@@ -10,6 +10,7 @@ pub mod integrator;
 pub mod interior;
 pub mod kkt;
 pub mod math;
+pub mod reference;
 pub mod sim;
 pub mod spline;
 pub mod surface;

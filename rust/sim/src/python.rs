@@ -6,6 +6,7 @@ use crate::integrator::{rk4, step_jacobian};
 use crate::casadi::NlpFunctions;
 use crate::interior::{Failure, Newton, Solution, Structure};
 use crate::kkt::{Assembly, StageKkt as CoreKkt};
+use crate::reference::Reference as CoreReference;
 use crate::sim::{Sim as CoreSim, SimConfig, StepInfo};
 use crate::surface::{SurfaceMap as CoreSurface, Zone};
 use crate::track::{parse_csv, Track as CoreTrack};
@@ -597,6 +598,48 @@ impl BatchSim {
     }
 }
 
+/// The MPCC's reference path on its grid (`reference::Reference`): arrays x, y, dx, dy, ddx,
+/// ddy, w_left, w_right of one length and the lap length.
+#[pyclass(frozen, module = "admpcc._sim")]
+struct Reference {
+    inner: CoreReference,
+}
+
+#[pymethods]
+impl Reference {
+    #[new]
+    #[allow(clippy::too_many_arguments)]
+    fn new(x: Vec<f64>, y: Vec<f64>, dx: Vec<f64>, dy: Vec<f64>, ddx: Vec<f64>, ddy: Vec<f64>,
+           w_left: Vec<f64>, w_right: Vec<f64>, length: f64) -> PyResult<Self> {
+        let inner = CoreReference::new([x, y, dx, dy, ddx, ddy, w_left, w_right], length).map_err(err)?;
+        Ok(Reference { inner })
+    }
+
+    /// xc, yc, cos Phi, sin Phi, w_left, w_right at each of `theta` (six arrays of its length).
+    fn evaluate<'py>(&self, py: Python<'py>, theta: ArrayIn<'py>) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
+        let th = values(&theta);
+        let mut out = vec![Vec::with_capacity(th.len()); 6];
+        for &t in th.iter() {
+            for (o, v) in out.iter_mut().zip(self.inner.evaluate(t)) {
+                o.push(v);
+            }
+        }
+        pyo3::types::PyTuple::new(py, out.into_iter().map(|v| vector(py, v)))
+    }
+
+    /// Each `theta` after `iterations` Newton steps towards the point `(x, y)` of the same index,
+    /// steps clipped to `max_step` metres.
+    fn refine<'py>(&self, py: Python<'py>, x: ArrayIn<'py>, y: ArrayIn<'py>, theta: ArrayIn<'py>, max_step: f64,
+                   iterations: usize) -> PyResult<Bound<'py, PyAny>> {
+        let (xs, ys, th) = (values(&x), values(&y), values(&theta));
+        if xs.len() != th.len() || ys.len() != th.len() {
+            return Err(err(format!("x, y and theta differ in length ({}, {}, {})", xs.len(), ys.len(), th.len())));
+        }
+        let out = (0..th.len()).map(|i| self.inner.refine(xs[i], ys[i], th[i], max_step, iterations)).collect();
+        Ok(vector(py, out))
+    }
+}
+
 pyo3::create_exception!(admpcc._sim, NewtonFailure, pyo3::exceptions::PyRuntimeError,
                         "Newton's method on P_j did not converge (or found no interior start).");
 pyo3::create_exception!(admpcc._sim, SingularKKT, pyo3::exceptions::PyRuntimeError,
@@ -756,6 +799,7 @@ fn _sim(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<SurfaceMap>()?;
     m.add_class::<Sim>()?;
     m.add_class::<BatchSim>()?;
+    m.add_class::<Reference>()?;
     m.add_class::<KKT>()?;
     m.add_class::<PjNewton>()?;
     m.add("NewtonFailure", m.py().get_type::<NewtonFailure>())?;

@@ -1,0 +1,80 @@
+//! The MPCC's reference path (`admpcc.reference.ReferencePath`): the centre line sampled on a
+//! uniform arc-length grid, cubic Hermite between grid points. Evaluated here because the MPCC
+//! and the smoothed problem `P_j` linearise it at every stage of every solve.
+
+/// The grid: positions `x, y`, their first and second derivatives by arc length and the half
+/// widths at `theta_k = k * length / n`.
+#[derive(Clone, Debug)]
+pub struct Reference {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    dx: Vec<f64>,
+    dy: Vec<f64>,
+    ddx: Vec<f64>,
+    ddy: Vec<f64>,
+    w_left: Vec<f64>,
+    w_right: Vec<f64>,
+    length: f64,
+    ds: f64,
+}
+
+/// A grid cell: its end points and the position in it, in [0, 1).
+struct Cell(usize, usize, f64);
+
+impl Reference {
+    /// Arrays in the order `x, y, dx, dy, ddx, ddy, w_left, w_right`, of one length `n >= 2`.
+    pub fn new(arrays: [Vec<f64>; 8], length: f64) -> Result<Self, String> {
+        let n = arrays[0].len();
+        if n < 2 || arrays.iter().any(|a| a.len() != n) {
+            return Err("the reference's arrays must have one length of at least 2".into());
+        }
+        if !(length > 0.0 && length.is_finite()) || arrays.iter().flatten().any(|v| !v.is_finite()) {
+            return Err("the reference's length and arrays must be finite (length > 0)".into());
+        }
+        let [x, y, dx, dy, ddx, ddy, w_left, w_right] = arrays;
+        Ok(Reference { x, y, dx, dy, ddx, ddy, w_left, w_right, length, ds: length / n as f64 })
+    }
+
+    fn cell(&self, theta: f64) -> Cell {
+        let n = self.x.len();
+        let s = theta.rem_euclid(self.length) / self.ds;
+        let i0 = (s.floor() as usize).min(n - 1);
+        Cell(i0, (i0 + 1) % n, s - i0 as f64)
+    }
+
+    fn lerp(v: &[f64], c: &Cell) -> f64 {
+        (1.0 - c.2) * v[c.0] + c.2 * v[c.1]
+    }
+
+    /// `(x, y, dx, dy)` in the cell: cubic Hermite of the values and their slopes.
+    fn curve(&self, c: &Cell) -> [f64; 4] {
+        let (i0, i1, t) = (c.0, c.1, c.2);
+        let (t2, t3) = (t * t, t * t * t);
+        let (h00, h10, h01, h11) = (2.0 * t3 - 3.0 * t2 + 1.0, t3 - 2.0 * t2 + t, 3.0 * t2 - 2.0 * t3, t3 - t2);
+        let ds = self.ds;
+        let hermite = |v: &[f64], d: &[f64]| h00 * v[i0] + h10 * ds * d[i0] + h01 * v[i1] + h11 * ds * d[i1];
+        [hermite(&self.x, &self.dx), hermite(&self.y, &self.dy), hermite(&self.dx, &self.ddx), hermite(&self.dy, &self.ddy)]
+    }
+
+    /// Centre-line point `xc, yc`, unit tangent `cos Phi, sin Phi` and half widths `w_left,
+    /// w_right` at `theta`.
+    pub fn evaluate(&self, theta: f64) -> [f64; 6] {
+        let c = self.cell(theta);
+        let [xc, yc, tx, ty] = self.curve(&c);
+        let norm = tx.hypot(ty);
+        [xc, yc, tx / norm, ty / norm, Self::lerp(&self.w_left, &c), Self::lerp(&self.w_right, &c)]
+    }
+
+    /// `theta` after `iterations` Newton steps on the squared distance to `(x, y)`, each clipped
+    /// to `max_step` metres (the result is not wrapped to one lap).
+    pub fn refine(&self, x: f64, y: f64, mut theta: f64, max_step: f64, iterations: usize) -> f64 {
+        for _ in 0..iterations {
+            let c = self.cell(theta);
+            let [xc, yc, tx, ty] = self.curve(&c);
+            let (ex, ey) = (xc - x, yc - y);
+            let hess = tx * tx + ty * ty + ex * Self::lerp(&self.ddx, &c) + ey * Self::lerp(&self.ddy, &c);
+            theta -= ((ex * tx + ey * ty) / hess.max(1e-3)).clamp(-max_step, max_step);
+        }
+        theta
+    }
+}

@@ -1,0 +1,35 @@
+//! The reference path's grid interpolation (`reference`) on a circle.
+
+use admpcc_sim::reference::Reference;
+
+fn circle(r: f64, n: usize) -> Reference {
+    let length = 2.0 * std::f64::consts::PI * r;
+    let a: Vec<f64> = (0..n).map(|k| k as f64 * length / n as f64 / r).collect();
+    let map = |f: &dyn Fn(f64) -> f64| a.iter().map(|&t| f(t)).collect::<Vec<f64>>();
+    let arrays = [map(&|t| r * t.cos()), map(&|t| r * t.sin()), map(&|t| -t.sin()), map(&|t| t.cos()),
+                  map(&|t| -t.cos() / r), map(&|t| -t.sin() / r), vec![3.0; n], vec![2.0; n]];
+    Reference::new(arrays, length).unwrap()
+}
+
+#[test]
+fn interpolates_and_projects_on_a_circle() {
+    let (r, c) = (50.0, circle(50.0, 400));
+    for &theta in &[0.0, 1.3, 77.7, 314.0, -5.0, 400.0] {
+        let [xc, yc, cphi, sphi, wl, wr] = c.evaluate(theta);
+        let t = theta / r;
+        assert!((xc - r * t.cos()).abs() < 1e-6 && (yc - r * t.sin()).abs() < 1e-6, "theta {theta}");
+        assert!((cphi + t.sin()).abs() < 1e-6 && (sphi - t.cos()).abs() < 1e-6);
+        assert_eq!((wl, wr), (3.0, 2.0));
+        // A point 1 m outside the circle is found from 1.5 m away.
+        let (px, py) = ((r + 1.0) * t.cos(), (r + 1.0) * t.sin());
+        assert!((c.refine(px, py, theta + 1.5, 2.0, 4) - theta).abs() < 1e-6, "theta {theta}");
+    }
+}
+
+#[test]
+fn rejects_bad_grids() {
+    let ok = || vec![1.0; 4];
+    assert!(Reference::new([ok(), ok(), ok(), ok(), ok(), ok(), ok(), vec![1.0; 3]], 10.0).is_err());
+    assert!(Reference::new([ok(), ok(), ok(), ok(), ok(), ok(), ok(), ok()], 0.0).is_err());
+    assert!(Reference::new([ok(), ok(), ok(), vec![1.0, f64::NAN, 1.0, 1.0], ok(), ok(), ok(), ok()], 10.0).is_err());
+}
