@@ -187,6 +187,8 @@ def compiled_library(solver: ca.Function, replace: dict | None = None) -> str:
     ``${XDG_CACHE_HOME:-~/.cache}/admpcc/mpcc`` (as ``admpcc.tracks``); compiler: ``$CC`` or gcc.
     """
     replace = replace or {}
+    # The file name prefixes the library's symbols; the Rust core (casadi.rs) checks its
+    # mpcc_nlp_casadi_int_size before calling the functions in place.
     gen = ca.CodeGenerator("mpcc_nlp.c", {"with_header": False})
     gen.add(solver.oracle())
     for name in solver.get_function():

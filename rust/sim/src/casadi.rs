@@ -5,8 +5,9 @@
 //! CasADi's C interface, per function `name`: `int name(const double** arg, double** res,
 //! casadi_int* iw, double* w, int mem)`, its work sizes from `name_work`, the compressed
 //! sparsity of each input and output from `name_sparsity_in/out` (`nrow, ncol, colind[ncol+1],
-//! row[nnz]`, or `nrow, ncol, 1` when dense), and thread memory from `name_checkout/release`. `casadi_int` is 64-bit, which
-//! the library's `*_casadi_int_size` confirms where present.
+//! row[nnz]`, or `nrow, ncol, 1` when dense), and thread memory from `name_checkout/release`.
+//! `casadi_int` must be 64-bit and `casadi_real` a double: `NlpFunctions::load` checks both
+//! with the library's `mpcc_nlp_casadi_int_size` and `mpcc_nlp_casadi_real_size`.
 
 use libloading::{Library, Symbol};
 use std::sync::Arc;
@@ -66,12 +67,6 @@ fn nnz(sp: *const i64) -> Result<usize, String> {
 impl Function {
     /// The function `name` of `lib`.
     pub fn load(lib: &Arc<Library>, name: &str) -> Result<Function, String> {
-        if let Ok(size) = symbol::<unsafe extern "C" fn() -> i32>(lib, &format!("{}_casadi_int_size", name)) {
-            // SAFETY: no arguments, returns an int.
-            if unsafe { size() } != 8 {
-                return Err(format!("{name}: casadi_int is not 64-bit"));
-            }
-        }
         let eval: Eval = symbol(lib, name)?;
         let work: Work = symbol(lib, &format!("{name}_work"))?;
         let (n_in, n_out): (Count, Count) = (symbol(lib, &format!("{name}_n_in"))?, symbol(lib, &format!("{name}_n_out"))?);
@@ -147,6 +142,13 @@ impl NlpFunctions {
     /// `nlp_f`, `nlp_grad_f`, `nlp_jac_g` and `nlp_hess_l` of the library at `path`.
     pub fn load(path: &str) -> Result<Self, String> {
         let lib = open(path)?;
+        for (name, bytes) in [("mpcc_nlp_casadi_int_size", 8), ("mpcc_nlp_casadi_real_size", 8)] {
+            let size: unsafe extern "C" fn() -> i32 = symbol(&lib, name)?;
+            // SAFETY: no arguments, returns an int (CasADi's generated interface).
+            if unsafe { size() } != bytes {
+                return Err(format!("{path}: {name} is not {bytes}"));
+            }
+        }
         let out = NlpFunctions { f: Function::load(&lib, "nlp_f")?, grad_f: Function::load(&lib, "nlp_grad_f")?,
                                  jac_g: Function::load(&lib, "nlp_jac_g")?, hess_l: Function::load(&lib, "nlp_hess_l")? };
         if out.jac_g.n_out() != 2 || out.f.out(0).len() != 1 {
