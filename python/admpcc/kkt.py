@@ -73,7 +73,6 @@ class KKTMatrix:
                  stages: dict):
         nz, neq = jac_sp.size2(), len(eq)
         nw = nz + neq
-        self.nz = nz
         jrow, jcol = entries(jac_sp)
         hrow, hcol = entries(hess_sp)
         # The solver's Hessian is a full symmetric matrix (FATROP) or one triangle (IPOPT).

@@ -12,7 +12,9 @@
 use libloading::{Library, Symbol};
 use std::sync::Arc;
 
-type Eval = unsafe extern "C" fn(*const *const f64, *const *mut f64, *mut i64, *mut f64, i32) -> i32;
+// `arg` and `res` are arrays of `sz_arg` and `sz_res` pointers: past the inputs and outputs the
+// function keeps pointers of its own there, so both arrays are written.
+type Eval = unsafe extern "C" fn(*mut *const f64, *mut *mut f64, *mut i64, *mut f64, i32) -> i32;
 type Work = unsafe extern "C" fn(*mut i64, *mut i64, *mut i64, *mut i64) -> i32;
 type Count = unsafe extern "C" fn() -> i64;
 type Sparsity = unsafe extern "C" fn(i64) -> *const i64;
@@ -104,7 +106,7 @@ impl Function {
         // SAFETY: every input points at nnz_in values, every output at a buffer of its nnz,
         // and the work arrays have the sizes `name_work` asked for.
         let flag = unsafe {
-            (self.eval)(self.arg.as_ptr(), self.res_ptr.as_ptr(), self.iw.as_mut_ptr(), self.w.as_mut_ptr(), self.mem)
+            (self.eval)(self.arg.as_mut_ptr(), self.res_ptr.as_mut_ptr(), self.iw.as_mut_ptr(), self.w.as_mut_ptr(), self.mem)
         };
         if flag != 0 {
             return Err(format!("{} failed (flag {flag})", self.name));

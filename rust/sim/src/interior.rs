@@ -102,8 +102,8 @@ fn step_to_boundary(value: &[f64], change: &[f64]) -> f64 {
 
 /// Newton's method on `P_j` for one structure, its oracle and KKT factorisation.
 pub struct Newton<O: Oracle> {
-    pub st: Structure,
-    pub oracle: O,
+    st: Structure,
+    oracle: O,
     assembly: Assembly,
     kkt: StageKkt,
     ng: usize,
@@ -333,11 +333,8 @@ impl<O: Oracle> Newton<O> {
             nu = nu.max(1.1 * lam_max.max(beta_max) + 1.0);
             match self.line_search(&pt, &lam, &s, &beta_t, norm, (dz, dlam, &ds), nu, mu, p, zc)? {
                 None => {
-                    if let Some(e) = ex.take() {
-                        if e.inf <= e.noise {
-                            return Ok(self.finish(pt, lam, e, it));
-                        }
-                        ex = Some(e);
+                    if let Some(e) = ex.take_if(|e| e.inf <= e.noise) {
+                        return Ok(self.finish(pt, lam, e, it));
                     }
                     break;
                 }

@@ -203,8 +203,9 @@ impl StageKkt {
     }
 
     /// Factorises `K` with nonzeros `data`: by the Riccati recursion, or where a stage block is
-    /// singular by a dense LU of the equilibrated `K` (about 15 ms at the MPCC's size; it did
-    /// not occur in 15000 Newton steps of two labels). An error says that `K` is singular.
+    /// singular by a dense LU of the equilibrated `K` (about 56 Mflop at the MPCC's size,
+    /// against about 0.1 Mflop for the recursion; it did not occur in 15000 Newton steps of
+    /// two labels). An error says that `K` is singular.
     pub fn factor(&mut self, data: &[f64]) -> Result<(), String> {
         if data.len() != self.indices.len() {
             return Err(format!("K has {} nonzeros, got {} values", self.indices.len(), data.len()));
