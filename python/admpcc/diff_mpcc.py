@@ -31,7 +31,9 @@ solution as in a first rollout (the MPCC warm-started along the loop): without t
 rollout was lost (fallbacks of 0.3-0.9 s, then a failed solve, on most candidates);
 going back to the old centres at the next stage failed 3 times as often (runs of hard stages)
 and cost a third more. The gradient stays exact: each stage's centre is held fixed either
-way. The finite-difference checks do not re-centre, so that ``l(q)`` is one smooth function.
+way. Since the Newton iteration corrects the inertia of ``K`` (:mod:`admpcc.interior`), re-centring
+is rare: 1 of the 36 later rollouts at the 4 states of ``admpcc bench label``, against 16 before.
+The finite-difference checks do not re-centre, so that ``l(q)`` is one smooth function.
 Hard stages come in runs: once a stage needed the barrier continuation, every later stage of
 the rollout starts with it instead of first spending ``RECENTRE_AFTER`` iterations at ``eps1``
 (at the 4 states of ``admpcc bench label``: 8.2 s per label against 9.0 s, and the same or a

@@ -8,7 +8,9 @@ once, with the slot in it of every term of an assembly.
 
 Assembly and solves are the Rust core's (:class:`admpcc._sim.KKT`), which :mod:`admpcc.interior`'s
 Newton iteration uses directly: the Riccati recursion over the NLP's stages (dense blocks of 13,
-one step of iterative refinement; a dense LU where a stage block is singular). Measured on 77
+one step of iterative refinement; a dense LU where a stage block is singular), which also tells
+whether ``K`` has the inertia of a minimum (every stage's reduced input Hessian positive definite,
+the test of the Newton iteration's inertia correction). Measured on 77
 matrices of a label: 60 us a factorisation and solve, against 220 us for CasADi's sparse QR of
 the equilibrated ``K`` (the previous route), with the same accuracy (largest equilibrated
 residual 2e-10). :meth:`KKTMatrix.check` is the paper's Remark 1 made a test: the

@@ -13,6 +13,15 @@ const TAU: f64 = 0.999; // fraction to the boundary a step may use
 const KAPPA: f64 = 1e10; // how far beta may stray from mu / s
 const STALL: f64 = 1e-5; // smallest rounding level of |r|_inf at which Newton may stop
 const NOISE_MAX: f64 = 1e-2; // largest rounding level looked for
+// Inertia correction (IPOPT's rule and constants): the first shift of the Hessian's diagonal,
+// the factors that raise it (the first time, then later) and lower it from one step to the
+// next, its floor and its ceiling.
+const DELTA0: f64 = 1e-4;
+const DELTA_UP_FIRST: f64 = 100.0;
+const DELTA_UP: f64 = 8.0;
+const DELTA_DOWN: f64 = 1.0 / 3.0;
+const DELTA_MIN: f64 = 1e-20;
+const DELTA_MAX: f64 = 1e40;
 
 /// The functions of the NLP: `f`, its gradient, `g` with its Jacobian's nonzeros, the
 /// Lagrangian's Hessian nonzeros for multipliers `on_g` on `g` (cost weight 1).
@@ -36,6 +45,8 @@ pub struct Structure {
     pub bound: Vec<f64>,
     /// The start's distance floor without `beta` (`PUSH` times each bound's scale).
     pub floor: Vec<f64>,
+    /// How far a continuation's start may move each slack to put it on the central path.
+    pub widen: Vec<f64>,
     pub jrow: Vec<usize>,
     pub jcol: Vec<usize>,
     pub eps1: f64,
@@ -109,13 +120,17 @@ pub struct Newton<O: Oracle> {
     ng: usize,
     hnz: Vec<f64>,
     data: Vec<f64>,
+    /// The last inertia correction of this solve (0: none was needed).
+    delta: f64,
+    corrections: usize,
 }
 
 impl<O: Oracle> Newton<O> {
     pub fn new(st: Structure, oracle: O, assembly: Assembly, kkt: StageKkt) -> Result<Self, String> {
         let (ng, n_j, n_h) = oracle.sizes();
         let m = st.rows.len() + st.xb.len();
-        let ok = st.sign.len() == m && st.bound.len() == m && st.floor.len() == m && st.eq.len() == st.eq_rhs.len()
+        let ok = st.sign.len() == m && st.bound.len() == m && st.floor.len() == m && st.widen.len() == m
+            && st.eq.len() == st.eq_rhs.len()
             && st.jrow.len() == n_j && st.jcol.len() == n_j && st.jrow.iter().all(|&r| r < ng)
             && st.jcol.iter().all(|&c| c < st.nz) && st.rows.iter().chain(&st.eq).all(|&r| r < ng)
             && st.xb.iter().all(|&v| v < st.nz) && kkt.dim() == st.nz + st.eq.len();
@@ -124,7 +139,8 @@ impl<O: Oracle> Newton<O> {
         }
         assembly.check(n_h, n_j, m)?;
         let nnz = kkt.nnz();
-        Ok(Newton { st, oracle, assembly, kkt, ng, hnz: vec![0.0; n_h], data: vec![0.0; nnz] })
+        Ok(Newton { st, oracle, assembly, kkt, ng, hnz: vec![0.0; n_h], data: vec![0.0; nnz], delta: 0.0,
+                    corrections: 0 })
     }
 
     fn n_in(&self) -> usize {
@@ -274,12 +290,24 @@ impl<O: Oracle> Newton<O> {
             return Err(Failure::Error(format!("beta and dual need {m} values")));
         }
         let eps1 = self.st.eps1;
+        self.delta = 0.0;
         let mut pt = self.evaluate(z, p, zc)?.ok_or_else(|| Failure::Newton("the functions are not finite at the start".into()))?;
         let mut mu = mu0.map_or(eps1, |m| m.max(eps1));
         let mut s: Vec<f64> = match beta {
             None => pt.d.iter().zip(&self.st.floor).map(|(d, f)| d.max(*f)).collect(),
             Some(b) => pt.d.iter().zip(b).map(|(d, b)| d.max(eps1 / b)).collect(),
         };
+        if let (true, Some(k)) = (mu > eps1, beta.or(dual)) {
+            // A continuation starts on its own central path: rows held by a large multiplier
+            // keep it and take the distance mu / k (they were eps1 / k from their bounds);
+            // without this, beta = mu / s put them 100 times above their multipliers.
+            for ((s, &k), w) in s.iter_mut().zip(k).zip(&self.st.widen) {
+                let t = mu / k;
+                if t > *s && t - *s < *w {
+                    *s = t;
+                }
+            }
+        }
         let mut beta: Vec<f64> = match beta.or(dual) {
             None => s.iter().map(|s| mu / s).collect(),
             Some(k) => k.iter().zip(&s).map(|(k, s)| k.max(mu / s)).collect(),
@@ -318,7 +346,7 @@ impl<O: Oracle> Newton<O> {
             let v: Vec<f64> = (0..m).map(|i| beta[i] - primal[i] + sigma[i] * r_c[i]).collect();
             let gd = self.grad_d(&pt.jnz, &v, true);
             let mut dw: Vec<f64> = r_z.iter().zip(&gd).map(|(a, b)| -(a + b)).chain(pt.h_eq.iter().map(|h| -h)).collect();
-            self.kkt.factor(&self.data).map_err(|e| Failure::Singular(format!("KKT matrix is singular: {e}")))?;
+            self.factor_with_inertia()?;
             self.kkt.solve(&mut dw, 1, false).map_err(Failure::Error)?;
             if !dw.iter().all(|v| v.is_finite()) {
                 return Err(Failure::Singular("KKT matrix is singular: non-finite Newton step".into()));
@@ -354,6 +382,41 @@ impl<O: Oracle> Newton<O> {
         }
         let inf = ex.map_or(f64::NAN, |e| e.inf);
         Err(Failure::Newton(format!("no convergence in {it} iterations, |r|_inf {inf:.2e}")))
+    }
+
+    /// Factorises `K` (in `self.data`), its Hessian block shifted by `delta I` where that is
+    /// needed for the inertia of a minimum (IPOPT's inertia correction: the step is then a
+    /// descent direction of the barrier problem where the Hessian is not convex along the
+    /// rows, which the tyre and look-ahead rows make it, instead of heading for a saddle).
+    fn factor_with_inertia(&mut self) -> Result<(), Failure> {
+        let mut last = self.kkt.factor(&self.data);
+        if last.is_ok() && self.kkt.positive() {
+            return Ok(());
+        }
+        let mut delta = if self.delta == 0.0 { DELTA0 } else { (DELTA_DOWN * self.delta).max(DELTA_MIN) };
+        let mut applied = 0.0;
+        loop {
+            for &k in self.assembly.diagonal() {
+                self.data[k] += delta - applied;
+            }
+            applied = delta;
+            self.corrections += 1;
+            last = self.kkt.factor(&self.data);
+            if last.is_ok() && self.kkt.positive() {
+                self.delta = delta;
+                return Ok(());
+            }
+            delta *= if self.delta == 0.0 { DELTA_UP_FIRST } else { DELTA_UP };
+            if delta > DELTA_MAX {
+                let why = last.err().unwrap_or_else(|| "no shift of the Hessian gives it the inertia of a minimum".into());
+                return Err(Failure::Singular(format!("KKT matrix is singular: {why}")));
+            }
+        }
+    }
+
+    /// Inertia corrections (factorisations with a shifted Hessian) since the structure was made.
+    pub fn corrections(&self) -> usize {
+        self.corrections
     }
 
     fn finish(&self, pt: Point, lam: Vec<f64>, ex: Exact, iterations: usize) -> Solution {

@@ -57,6 +57,24 @@ fn lu_factor(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
     true
 }
 
+/// Whether the symmetric row-major `n x n` matrix `a` is positive definite (Cholesky).
+fn positive_definite(a: &[f64], n: usize, l: &mut [f64]) -> bool {
+    for j in 0..n {
+        for i in j..n {
+            let s = a[i * n + j] - (0..j).map(|k| l[i * n + k] * l[j * n + k]).sum::<f64>();
+            if i == j {
+                if !(s > 0.0 && s.is_finite()) {
+                    return false;
+                }
+                l[j * n + j] = s.sqrt();
+            } else {
+                l[i * n + j] = s / l[j * n + j];
+            }
+        }
+    }
+    true
+}
+
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
@@ -115,6 +133,9 @@ pub struct StageKkt {
     work: Vec<f64>,
     /// Where a stage block is singular: the LU of the equilibrated dense `K` and its scaling.
     dense: Option<(Vec<f64>, Vec<usize>, Vec<f64>)>,
+    /// Whether every `M_ww` of the last factorisation is positive definite: the inertia of a
+    /// minimum, `K` with `nvar` positive and as many negative eigenvalues as equality rows.
+    positive: bool,
 }
 
 impl StageKkt {
@@ -188,10 +209,11 @@ impl StageKkt {
                 dest.push(slot.ok_or_else(|| format!("entry ({row}, {col}) of K does not fit the stage structure"))?);
             }
         }
-        let work = vec![0.0; nx * offsets.windows(2).map(|w| w[1] - w[0]).max().unwrap_or(0)];
+        let widest = offsets.windows(2).map(|w| w[1] - w[0]).max().unwrap_or(0);
+        let work = vec![0.0; (nx * widest).max((widest - nx).pow(2))];
         Ok(StageKkt { dim, nx, offsets, dyn_rows, init_rows, indptr, indices, dest,
                       blocks: vec![0.0; dump + 1], e, data: Vec::new(), stages, work,
-                      dense: None })
+                      dense: None, positive: false })
     }
 
     pub fn dim(&self) -> usize {
@@ -200,6 +222,14 @@ impl StageKkt {
 
     pub fn nnz(&self) -> usize {
         self.indices.len()
+    }
+
+    /// Whether the last factorised `K` has the inertia of a minimum: the quadratic problem's
+    /// reduced Hessian is positive definite exactly when every stage's `M_ww` is (the state
+    /// `z_0` being fixed by the initial rows). `false` after the dense fallback, which does
+    /// not tell.
+    pub fn positive(&self) -> bool {
+        self.positive && self.dense.is_none()
     }
 
     /// Factorises `K` with nonzeros `data`: by the Riccati recursion, or where a stage block is
@@ -254,6 +284,7 @@ impl StageKkt {
             return Err(format!("K's equality row {k} has no usable diagonal entry"));
         }
         let last = self.stages.len() - 1;
+        self.positive = true;
         for i in (0..=last).rev() {
             let (head, tail) = self.stages.split_at_mut(i + 1);
             let st = &mut head[i];
@@ -291,6 +322,8 @@ impl StageKkt {
                     st.lu[r * nw + c] = st.m[(nx + r) * n + nx + c];
                 }
             }
+            let chol = &mut self.work[..nw * nw];
+            self.positive = self.positive && positive_definite(&st.lu, nw, chol);
             if !lu_factor(&mut st.lu, nw, &mut st.piv) {
                 return Err(format!("stage {i}'s reduced input Hessian is singular"));
             }
@@ -443,6 +476,12 @@ impl Assembly {
             && self.outer.iter().all(|&[a, b, k]| a < n_j && b < n_j && k < n_in)
             && self.bounded.iter().all(|&v| v < self.nz) && self.jeq.iter().all(|&e| e < n_j);
         if ok { Ok(()) } else { Err("the assembly map does not fit the sizes of hnz, jnz and sigma".into()) }
+    }
+
+    /// The positions in `data` of the diagonal of `K`'s variable block, variable by variable.
+    pub fn diagonal(&self) -> &[usize] {
+        let at = self.hused.len() + self.hoff.len() + self.outer.len();
+        &self.slot[at..at + self.nz]
     }
 
     /// `K`'s nonzeros into `data` (`nnz` values).

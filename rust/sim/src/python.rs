@@ -732,7 +732,7 @@ impl KKT {
 }
 
 /// Newton's method on `P_j` (`interior`) over the MPCC's compiled `library`. `structure`: nz,
-/// eq, eq_rhs, rows, xb, sign, bound, floor, jrow, jcol, eps1, eps2 (`interior::Structure`).
+/// eq, eq_rhs, rows, xb, sign, bound, floor, widen, jrow, jcol, eps1, eps2 (`interior::Structure`).
 #[pyclass(module = "admpcc._sim")]
 struct PjNewton {
     inner: Newton<NlpFunctions>,
@@ -759,7 +759,7 @@ impl PjNewton {
         let s = structure;
         let st = Structure { nz: item(s, "nz")?, eq: item(s, "eq")?, eq_rhs: item(s, "eq_rhs")?, rows: item(s, "rows")?,
                              xb: item(s, "xb")?, sign: item(s, "sign")?, bound: item(s, "bound")?,
-                             floor: item(s, "floor")?, jrow: item(s, "jrow")?, jcol: item(s, "jcol")?,
+                             floor: item(s, "floor")?, widen: item(s, "widen")?, jrow: item(s, "jrow")?, jcol: item(s, "jcol")?,
                              eps1: item(s, "eps1")?, eps2: item(s, "eps2")? };
         let oracle = NlpFunctions::load(library).map_err(|e| PyOSError::new_err(e))?;
         let inner = Newton::new(st, oracle, kkt.assembly.clone(), kkt.stages.clone()).map_err(err)?;
@@ -778,6 +778,12 @@ impl PjNewton {
         let inner = &mut self.inner;
         let out = py.detach(|| inner.solve(&z, &lam, &p, &zc, tol, max_iter, beta.as_deref(), dual.as_deref(), mu0));
         solution_dict(py, out.map_err(failure)?)
+    }
+
+    /// Factorisations with a shifted Hessian (inertia corrections) so far.
+    #[getter]
+    fn corrections(&self) -> usize {
+        self.inner.corrections()
     }
 
     /// The distances `d(z)` of every inequality and the Jacobian's nonzeros at `(z, p)`.

@@ -6,19 +6,26 @@ use std::collections::BTreeMap;
 
 /// Three stages `(z_i, w_i)` of one state and one input: `z_0 = 1`, `z_{i+1} = z_i + w_i +
 /// 0.1 sin z_i`, cost `sum (z_i - 2)^2 + c_i w_i^2` (`c = 10, 0.1, 0.1`), the row `w_1 <= 0.3` (row 3 of g) and
-/// the bound `w_2 >= 0`. Jacobian nonzeros in the order of `JAC`.
-struct Toy;
+/// the bound `w_2 >= 0`. Jacobian nonzeros in the order of `JAC`. `bent`: `w_2` costs
+/// `w_2^4 - w_2^2` instead (concave below `1 / sqrt 6`, its minimum at `1 / sqrt 2`).
+struct Toy {
+    bent: bool,
+}
 const C: [f64; 3] = [10.0, 0.1, 0.1];
 const JAC: [(usize, usize); 9] = [(0, 0), (0, 1), (0, 2), (1, 0), (2, 2), (2, 3), (2, 4), (3, 3), (4, 4)];
 
 impl Oracle for Toy {
     fn f(&mut self, z: &[f64], _: &[f64]) -> Result<f64, String> {
-        Ok((0..3).map(|i| (z[2 * i] - 2.0).powi(2) + C[i] * z[2 * i + 1].powi(2)).sum())
+        let f: f64 = (0..3).map(|i| (z[2 * i] - 2.0).powi(2) + C[i] * z[2 * i + 1].powi(2)).sum();
+        Ok(if self.bent { f - C[2] * z[5].powi(2) + z[5].powi(4) - z[5].powi(2) } else { f })
     }
     fn grad_f(&mut self, z: &[f64], _: &[f64], out: &mut [f64]) -> Result<(), String> {
         for i in 0..3 {
             out[2 * i] = 2.0 * (z[2 * i] - 2.0);
             out[2 * i + 1] = 2.0 * C[i] * z[2 * i + 1];
+        }
+        if self.bent {
+            out[5] = 4.0 * z[5].powi(3) - 2.0 * z[5];
         }
         Ok(())
     }
@@ -29,8 +36,9 @@ impl Oracle for Toy {
     }
     fn hess_l(&mut self, z: &[f64], _: &[f64], on_g: &[f64], out: &mut [f64]) -> Result<(), String> {
         // Diagonal only: (z_0, w_0, z_1, w_1, z_2, w_2).
+        let w2 = if self.bent { 12.0 * z[5].powi(2) - 2.0 } else { 2.0 * C[2] };
         out.copy_from_slice(&[2.0 + 0.1 * z[0].sin() * on_g[0], 2.0 * C[0], 2.0 + 0.1 * z[2].sin() * on_g[2], 2.0 * C[1],
-                              2.0, 2.0 * C[2]]);
+                              2.0, w2]);
         Ok(())
     }
     fn sizes(&self) -> (usize, usize, usize) {
@@ -38,11 +46,12 @@ impl Oracle for Toy {
     }
 }
 
-fn newton(eps2: f64) -> Newton<Toy> {
+fn newton(eps2: f64, bent: bool) -> Newton<Toy> {
     // g row 4 (z_2) is not used: the structure takes rows 0-2 as equalities and row 3 as an
     // inequality; its Jacobian entry still sits in the pattern.
     let st = Structure { nz: 6, eq: vec![0, 1, 2], eq_rhs: vec![0.0, 1.0, 0.0], rows: vec![3], xb: vec![5],
                          sign: vec![-1.0, 1.0], bound: vec![0.3, 0.0], floor: vec![1e-9; 2],
+                         widen: vec![1e-2; 2],
                          jrow: JAC.iter().map(|e| e.0).collect(), jcol: JAC.iter().map(|e| e.1).collect(),
                          eps1: 1e-5, eps2 };
     // K's entries, in the order of the assembly's values (kkt::Assembly); equality rows of
@@ -71,12 +80,12 @@ fn newton(eps2: f64) -> Newton<Toy> {
     let assembly = Assembly { hused: (0..6).collect(), hoff: vec![], outer: vec![[7, 7, 0]], bounded: vec![5], nz: 6,
                               eps2, jeq, slot, nnz: indices.len() };
     let kkt = StageKkt::new(9, indptr, indices, vec![0, 2, 4, 6], 1, vec![6, 8], vec![7]).unwrap();
-    Newton::new(st, Toy, assembly, kkt).unwrap()
+    Newton::new(st, Toy { bent }, assembly, kkt).unwrap()
 }
 
 #[test]
 fn converges_to_the_barrier_solution() {
-    let mut nt = newton(1e-6);
+    let mut nt = newton(1e-6, false);
     let start = [1.0, 0.0, 1.0, 0.0, 1.0, 0.5];
     let sol = nt.solve(&start, &[0.0; 3], &[], &start, 1e-10, 40, None, None, None).unwrap();
     assert!(sol.inf <= 1e-10 && sol.iterations < 20, "{} after {}", sol.inf, sol.iterations);
@@ -95,7 +104,7 @@ fn converges_to_the_barrier_solution() {
 
 #[test]
 fn reports_bad_sizes_and_failures() {
-    let mut nt = newton(1e-6);
+    let mut nt = newton(1e-6, false);
     let start = [1.0, 0.0, 1.0, 0.0, 1.0, 0.5];
     assert!(matches!(nt.solve(&start[..5], &[0.0; 3], &[], &start, 1e-10, 40, None, None, None), Err(Failure::Error(_))));
     assert!(matches!(nt.solve(&start, &[0.0; 3], &[], &start, 1e-10, 40, Some(&[1.0]), None, None), Err(Failure::Error(_))));
@@ -105,4 +114,18 @@ fn reports_bad_sizes_and_failures() {
     }
     let nan = [f64::NAN, 0.0, 1.0, 0.0, 1.0, 0.5];
     assert!(matches!(nt.solve(&nan, &[0.0; 3], &[], &start, 1e-10, 40, None, None, None), Err(Failure::Newton(_))));
+}
+
+#[test]
+fn corrects_the_inertia_where_the_hessian_is_not_convex() {
+    // From w_2 = 0.05 the plain Newton step heads for the maximum at 0; shifted, it descends.
+    let mut nt = newton(1e-6, true);
+    let start = [1.0, 0.0, 1.0, 0.0, 1.0, 0.05];
+    let sol = nt.solve(&start, &[0.0; 3], &[], &start, 1e-10, 40, None, None, None).unwrap();
+    assert!((sol.z[5] - 0.5f64.sqrt()).abs() < 1e-4, "w_2 = {}", sol.z[5]);
+    assert!(nt.corrections() > 0);
+    // The convex problem needs none.
+    let mut plain = newton(1e-6, false);
+    plain.solve(&start, &[0.0; 3], &[], &start, 1e-10, 40, None, None, None).unwrap();
+    assert_eq!(plain.corrections(), 0);
 }

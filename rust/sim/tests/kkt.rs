@@ -135,3 +135,65 @@ fn rejects_other_structures_and_singular_stages() {
     assert!(kkt.factor(&nan).is_err());
     assert!(kkt.factor(&data[1..]).is_err());
 }
+
+/// Whether `Z' Q Z` is positive definite for `Z` a basis of the null space of the equality
+/// rows: each input in turn set to 1, the states following from the dynamics rows.
+fn reduced_hessian_positive(k: &[Vec<f64>], offsets: &[usize], dyn_rows: &[usize]) -> bool {
+    let (nx, nvar, n_st) = (2, offsets[offsets.len() - 1], offsets.len() - 1);
+    let inputs: Vec<usize> = (0..n_st).flat_map(|s| offsets[s] + nx..offsets[s + 1]).collect();
+    let basis: Vec<Vec<f64>> = inputs.iter().map(|&u| {
+        let mut y = vec![0.0; nvar];
+        y[u] = 1.0;
+        for s in 0..n_st - 1 {
+            for kk in 0..nx {
+                let row = dyn_rows[s * nx + kk];
+                let next = offsets[s + 1] + kk;
+                let sum: f64 = (offsets[s]..offsets[s + 1]).map(|c| k[row][c] * y[c]).sum();
+                y[next] = -sum / k[row][next];
+            }
+        }
+        y
+    }).collect();
+    let n = basis.len();
+    let mut a = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            a[i * n + j] = (0..nvar).map(|r| basis[i][r] * (0..nvar).map(|c| k[r][c] * basis[j][c]).sum::<f64>()).sum();
+        }
+    }
+    // Cholesky
+    for j in 0..n {
+        for i in j..n {
+            let s = a[i * n + j] - (0..j).map(|m| a[i * n + m] * a[j * n + m]).sum::<f64>();
+            if i == j {
+                if s <= 0.0 {
+                    return false;
+                }
+                a[j * n + j] = s.sqrt();
+            } else {
+                a[i * n + j] = s / a[j * n + j];
+            }
+        }
+    }
+    true
+}
+
+#[test]
+fn tells_the_inertia_of_a_minimum() {
+    let (mut convex, mut not) = (0, 0);
+    for seed in 1..12 {
+        for shift in [0.0, 2.0, 3.0, 3.5, 4.0, 4.5, 6.0] {
+            let (dim, mut k, offsets, dyn_rows, init_rows) = example(seed);
+            for v in 0..15 {
+                k[v][v] -= shift;
+            }
+            let expected = reduced_hessian_positive(&k, &offsets, &dyn_rows);
+            let (indptr, indices, data) = csc(&k);
+            let mut kkt = StageKkt::new(dim, indptr, indices, offsets, 2, dyn_rows, init_rows).unwrap();
+            kkt.factor(&data).unwrap();
+            assert_eq!(kkt.positive(), expected, "seed {seed}, shift {shift}");
+            if expected { convex += 1 } else { not += 1 }
+        }
+    }
+    assert!(convex > 5 && not > 5, "{convex} convex and {not} not");
+}
