@@ -86,7 +86,9 @@ class InteriorPoint:
         then ``s`` is reset to ``d(z)`` where positive and ``beta`` kept within ``1e10`` of
         ``mu / s`` (IPOPT's kappa_Sigma; 1e6: 10 % more iterations). ``mu0``: barrier
         continuation from ``mu0`` to ``eps1``, divided by 10 whenever the residual of its
-        problem is below ``10 mu``. Stops at ``|r|_inf <= tol``, or when no longer converging
+        problem is below ``10 mu``; above ``eps1`` the Hessian is evaluated every third step
+        only (the steps there only follow the central path: at 3 states of ``admpcc bench
+        label``, 3.73 s per label against 4.03-4.05 s, the same iterations and ``l``). Stops at ``|r|_inf <= tol``, or when no longer converging
         at the rounding level of ``r``: the distance ``d = b - g`` of a row is known to
         ``eps_mach (|g| + |b|)``, so its barrier term ``eps1 / d`` to ``eps1 eps_mach (|g| +
         |b|) / d^2``; an edge row held by its exact penalty (``d = 1e-9`` m) is known to 1e-3
