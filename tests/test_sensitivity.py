@@ -120,3 +120,12 @@ def test_stagewise_kkt_solve_matches_a_dense_solve(ref, state):
         kkt.rust.solve(kkt.K.data, rhs[:-1])
     with pytest.raises(ValueError, match="data must have shape"):
         kkt.rust.solve(kkt.K.data[:-1], rhs)
+    # Remark 1's numbers, against their definition in numpy.
+    K, Ks = kkt.K.toarray(), scale[:, None] * kkt.K.toarray() * scale
+    condition = np.abs(Ks).sum(axis=0).max() * np.abs(riccati[:, -1] / scale).sum() / np.abs(scale * rhs[:, -1]).sum()
+    residual = np.linalg.norm(K @ riccati - rhs) / (np.linalg.norm(kkt.K.data) * np.linalg.norm(riccati) + np.linalg.norm(rhs))
+    got = kkt.rust.check(rhs, riccati)
+    assert got[0] == pytest.approx(condition, rel=1e-10) and got[1] == pytest.approx(residual, rel=1e-6, abs=1e-18)
+    assert 1 < got[0] < 1e10 and got[1] < 1e-12
+    with pytest.raises(ValueError, match="must both have shape"):
+        kkt.rust.check(rhs, riccati[:, :2])

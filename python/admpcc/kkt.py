@@ -95,7 +95,6 @@ class KKTMatrix:
         unique, slot = np.unique(cols_k * nw + rows_k, return_inverse=True)
         indptr = np.searchsorted(unique // nw, np.arange(nw + 1))
         self.K = sp.csc_matrix((np.zeros(unique.size), unique % nw, indptr), shape=(nw, nw))
-        self._kcol = unique // nw
         self.probe = np.random.default_rng(0).standard_normal(nw)
         pattern = {"dim": nw, "indptr": self.K.indptr, "indices": self.K.indices, "offsets": stages["offsets"],
                    "nx": stages["nx"], "dynamics": nz + eq_index[stages["dynamics"]],
@@ -109,12 +108,6 @@ class KKTMatrix:
         (rows of ``g``, then bounds)."""
         self.K.data[:] = self.rust.assemble(hnz, jnz, sigma)
 
-    def _equilibration(self):
-        K = self.K
-        colmax = np.maximum.reduceat(np.abs(K.data), K.indptr[:-1])
-        scale = 1.0 / np.sqrt(np.where(colmax > 0, colmax, 1.0))
-        return scale, K.data * scale[K.indices] * scale[self._kcol]
-
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """``K^-1 rhs`` for the last assembled ``K`` (``rhs``: one or several columns)."""
         return self.rust.solve(self.K.data, rhs)
@@ -124,12 +117,7 @@ class KKTMatrix:
         :class:`SingularKKT` when the solve cannot be trusted."""
         if not np.all(np.isfinite(x)):
             raise SingularKKT("KKT matrix is singular: non-finite solution")
-        scale, scaled = self._equilibration()
-        # Of the equilibrated system K_s (x / scale) = scale * rhs, for the random column.
-        ks_norm = np.bincount(self._kcol, weights=np.abs(scaled)).max()
-        condition = float(ks_norm * np.abs(x[:, -1] / scale).sum() / np.abs(scale * rhs[:, -1]).sum())
-        K = self.K
-        err = np.linalg.norm(K @ x - rhs) / (np.linalg.norm(K.data) * np.linalg.norm(x) + np.linalg.norm(rhs))
+        condition, err = self.rust.check(rhs, x)  # of the equilibrated K, for the random column
         if not (condition < _COND_MAX and err < _RESIDUAL_MAX):
             raise SingularKKT(f"KKT matrix is ill-conditioned: condition estimate {condition:.1e}, "
                               f"relative residual {err:.1e}")

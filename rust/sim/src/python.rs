@@ -728,7 +728,20 @@ impl KKT {
         let out: Vec<f64> = (0..cols * dim).map(|j| b[(j % cols) * dim + j / cols]).collect();
         let arr = out.into_pyarray(py);
         Ok(if rhs.ndim() == 1 { arr.into_any() } else { arr.reshape([dim, cols])?.into_any() })
-    }
+        }
+
+    /// Remark 1's condition estimate (last column) and relative residual of `K x = rhs` for the
+    /// last factorised `K`; `rhs` and `x` of shape (dim, k).
+    fn check(&self, rhs: ArrayIn<'_>, x: ArrayIn<'_>) -> PyResult<(f64, f64)> {
+        let dim = self.stages.dim();
+        let cols = match (rhs.shape(), x.shape()) {
+            ([n, k], [m, l]) if *n == dim && *m == dim && k == l => *k,
+            (s, t) => return Err(err(format!("rhs and x must both have shape ({dim}, k), got {s:?} and {t:?}"))),
+        };
+        let (rv, xv) = (values(&rhs), values(&x));
+        let by_column = |v: &[f64]| (0..cols * dim).map(|j| v[(j % dim) * cols + j / dim]).collect::<Vec<f64>>();
+        self.stages.check(&by_column(&rv), &by_column(&xv), cols).map_err(err)
+}
 }
 
 /// Newton's method on `P_j` (`interior`) over the MPCC's compiled `library`. `structure`: nz,
