@@ -21,80 +21,20 @@
 //!
 //! Needs every `M_ww` (the reduced Hessians of the inputs) nonsingular, which holds where the
 //! barrier and the input weights make them positive definite; `factor` reports a singular
-//! block instead of returning garbage (the caller then uses a general factorisation). The
+//! block instead of returning garbage (the caller then uses a general factorisation), and
+//! `positive` tells whether all of them are positive definite, i.e. whether `K` has the
+//! inertia of a minimum (the Newton iteration's inertia correction). The
 //! elimination meets barrier terms `1e13` times larger than the rest of `Q`, so each solve is
 //! followed by one step of iterative refinement against `K` itself: on 77 matrices of a label
 //! the largest residual of the equilibrated system went from 6e-7 to 2e-10, that of a sparse
 //! QR of the whole `K`.
 
-/// Dense row-major `n x n` LU with partial pivoting, in place; `false` if a pivot is below
-/// `1e-14` of the largest original entry of its row (or not finite): the blocks mix barrier
-/// terms near 1e13 with curvatures near 1e-2, so a test against the whole block would reject
-/// regular ones.
-fn lu_factor(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
-    let mut row_max: Vec<f64> = (0..n).map(|r| a[r * n..(r + 1) * n].iter().fold(0.0f64, |m, v| m.max(v.abs()))).collect();
-    for k in 0..n {
-        let p = (k..n).max_by(|&i, &j| a[i * n + k].abs().total_cmp(&a[j * n + k].abs())).unwrap_or(k);
-        piv[k] = p;
-        if p != k {
-            for c in 0..n {
-                a.swap(k * n + c, p * n + c);
-            }
-            row_max.swap(k, p);
-        }
-        let d = a[k * n + k];
-        if !(d.abs() > 1e-14 * row_max[k] && d.is_finite()) {
-            return false;
-        }
-        for i in k + 1..n {
-            let f = a[i * n + k] / d;
-            a[i * n + k] = f;
-            for c in k + 1..n {
-                a[i * n + c] -= f * a[k * n + c];
-            }
-        }
-    }
-    true
-}
+mod assembly;
+mod condition;
+mod dense;
 
-/// Whether the symmetric row-major `n x n` matrix `a` is positive definite (Cholesky).
-fn positive_definite(a: &[f64], n: usize, l: &mut [f64]) -> bool {
-    for j in 0..n {
-        for i in j..n {
-            let s = a[i * n + j] - (0..j).map(|k| l[i * n + k] * l[j * n + k]).sum::<f64>();
-            if i == j {
-                if !(s > 0.0 && s.is_finite()) {
-                    return false;
-                }
-                l[j * n + j] = s.sqrt();
-            } else {
-                l[i * n + j] = s / l[j * n + j];
-            }
-        }
-    }
-    true
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
-/// Solves `A x = b` in place with the factors of `lu_factor`.
-fn lu_solve(a: &[f64], n: usize, piv: &[usize], b: &mut [f64]) {
-    // The factors' rows were swapped whole, so the permutation comes first.
-    for k in 0..n {
-        b.swap(k, piv[k]);
-    }
-    for k in 0..n {
-        for i in k + 1..n {
-            b[i] -= a[i * n + k] * b[k];
-        }
-    }
-    for k in (0..n).rev() {
-        let s: f64 = (k + 1..n).map(|c| a[k * n + c] * b[c]).sum();
-        b[k] = (b[k] - s) / a[k * n + k];
-    }
-}
+pub use assembly::Assembly;
+use dense::{dot, lu_factor, lu_solve, positive_definite};
 
 /// Per stage: sizes, the blocks of `K` and their factorisation.
 #[derive(Clone, Debug, Default)]
@@ -443,99 +383,5 @@ impl StageKkt {
             }
         }
         Ok(())
-    }
-}
-
-impl StageKkt {
-    /// The paper's Remark 1 as numbers, for `K x = b` with the last factorised `K` (`cols`
-    /// columns, one after another): the condition estimate `|K_s|_1 |x_s|_1 / |b_s|_1` of the
-    /// last column in the equilibrated system (`K_s = D K D`, `D` one over the square root of
-    /// each column's largest entry, `x_s = x / D`, `b_s = D b`) and the relative residual
-    /// `|K x - b|_F / (|K|_F |x|_F + |b|_F)` of all columns.
-    pub fn check(&self, b: &[f64], x: &[f64], cols: usize) -> Result<(f64, f64), String> {
-        let dim = self.dim;
-        if self.data.is_empty() || cols == 0 || b.len() != dim * cols || x.len() != dim * cols {
-            return Err(format!("check needs a factorised K and {cols} columns of {dim} values"));
-        }
-        let column = |c: usize| self.indptr[c]..self.indptr[c + 1];
-        let scale: Vec<f64> = (0..dim).map(|c| {
-            let m = column(c).fold(0.0f64, |m, i| m.max(self.data[i].abs()));
-            if m > 0.0 { 1.0 / m.sqrt() } else { 1.0 }
-        }).collect();
-        let ks_norm = (0..dim).map(|c| column(c).map(|i| (self.data[i] * scale[self.indices[i]]).abs()).sum::<f64>() * scale[c])
-            .fold(0.0f64, f64::max);
-        let last = (cols - 1) * dim;
-        let xs: f64 = (0..dim).map(|r| (x[last + r] / scale[r]).abs()).sum();
-        let bs: f64 = (0..dim).map(|r| (scale[r] * b[last + r]).abs()).sum();
-        let (mut res, mut kx) = (0.0, vec![0.0; dim]);
-        for col in 0..cols {
-            let (xc, bc) = (&x[col * dim..(col + 1) * dim], &b[col * dim..(col + 1) * dim]);
-            kx.fill(0.0);
-            for c in 0..dim {
-                for i in column(c) {
-                    kx[self.indices[i]] += self.data[i] * xc[c];
-                }
-            }
-            res += kx.iter().zip(bc).map(|(a, b)| (a - b) * (a - b)).sum::<f64>();
-        }
-        let norm = |v: &[f64]| v.iter().map(|a| a * a).sum::<f64>().sqrt();
-        Ok((ks_norm * xs / bs, res.sqrt() / (norm(&self.data) * norm(x) + norm(b))))
-    }
-}
-
-/// The nonzeros of `K` from those of the Lagrangian's Hessian (`hnz`), of the rows' Jacobian
-/// (`jnz`) and the barrier weights `sigma` (rows of `g`, then bounds of `z`): the map that
-/// `admpcc.kkt.KKTMatrix` builds from the patterns. The values, in this order, each add into
-/// `K`'s nonzero `slot[j]`: `hnz[hused]`, their off-diagonal part again (`hoff`, the other
-/// triangle), `sigma_k jnz_a jnz_b` for each `(a, b, k)` of `outer` (the barrier's outer
-/// products on the rows of `g`), the diagonal `eps2 + sum of sigma over the bounds of each
-/// variable`, and the equality rows' Jacobian `jnz[jeq]` twice (`J` and `J'`).
-#[derive(Clone, Debug)]
-pub struct Assembly {
-    pub hused: Vec<usize>,
-    pub hoff: Vec<usize>,
-    pub outer: Vec<[usize; 3]>,
-    pub bounded: Vec<usize>,
-    pub nz: usize,
-    pub eps2: f64,
-    pub jeq: Vec<usize>,
-    pub slot: Vec<usize>,
-    pub nnz: usize,
-}
-
-impl Assembly {
-    /// Checks the map's sizes against `hnz`, `jnz` and `sigma` of lengths `n_h`, `n_j`, `n_s`.
-    pub fn check(&self, n_h: usize, n_j: usize, n_s: usize) -> Result<(), String> {
-        let values = self.hused.len() + self.hoff.len() + self.outer.len() + self.nz + 2 * self.jeq.len();
-        let n_in = n_s.checked_sub(self.bounded.len()).ok_or("fewer barrier weights than bounds")?;
-        let ok = self.slot.len() == values && self.slot.iter().all(|&s| s < self.nnz)
-            && self.hused.iter().all(|&h| h < n_h) && self.hoff.iter().all(|&h| h < self.hused.len())
-            && self.outer.iter().all(|&[a, b, k]| a < n_j && b < n_j && k < n_in)
-            && self.bounded.iter().all(|&v| v < self.nz) && self.jeq.iter().all(|&e| e < n_j);
-        if ok { Ok(()) } else { Err("the assembly map does not fit the sizes of hnz, jnz and sigma".into()) }
-    }
-
-    /// The positions in `data` of the diagonal of `K`'s variable block, variable by variable.
-    pub fn diagonal(&self) -> &[usize] {
-        let at = self.hused.len() + self.hoff.len() + self.outer.len();
-        &self.slot[at..at + self.nz]
-    }
-
-    /// `K`'s nonzeros into `data` (`nnz` values).
-    pub fn assemble(&self, hnz: &[f64], jnz: &[f64], sigma: &[f64], data: &mut [f64]) {
-        data.fill(0.0);
-        let n_in = sigma.len() - self.bounded.len();
-        let mut diag = vec![self.eps2; self.nz];
-        for (&v, &s) in self.bounded.iter().zip(&sigma[n_in..]) {
-            diag[v] += s;
-        }
-        let used = self.hused.iter().map(|&h| hnz[h]);
-        let other = self.hoff.iter().map(|&o| hnz[self.hused[o]]);
-        let outer = self.outer.iter().map(|&[a, b, k]| sigma[k] * jnz[a] * jnz[b]);
-        let eq = self.jeq.iter().map(|&e| jnz[e]);
-        let values = used.chain(other).chain(outer).chain(diag.iter().copied()).chain(eq.clone()).chain(eq);
-        for (&s, v) in self.slot.iter().zip(values) {
-            data[s] += v;
-        }
     }
 }

@@ -1,0 +1,58 @@
+//! The map from the Hessian's and Jacobian's nonzeros and the barrier weights to `K`'s.
+
+/// The nonzeros of `K` from those of the Lagrangian's Hessian (`hnz`), of the rows' Jacobian
+/// (`jnz`) and the barrier weights `sigma` (rows of `g`, then bounds of `z`): the map that
+/// `admpcc.kkt.KKTMatrix` builds from the patterns. The values, in this order, each add into
+/// `K`'s nonzero `slot[j]`: `hnz[hused]`, their off-diagonal part again (`hoff`, the other
+/// triangle), `sigma_k jnz_a jnz_b` for each `(a, b, k)` of `outer` (the barrier's outer
+/// products on the rows of `g`), the diagonal `eps2 + sum of sigma over the bounds of each
+/// variable`, and the equality rows' Jacobian `jnz[jeq]` twice (`J` and `J'`).
+#[derive(Clone, Debug)]
+pub struct Assembly {
+    pub hused: Vec<usize>,
+    pub hoff: Vec<usize>,
+    pub outer: Vec<[usize; 3]>,
+    pub bounded: Vec<usize>,
+    pub nz: usize,
+    pub eps2: f64,
+    pub jeq: Vec<usize>,
+    pub slot: Vec<usize>,
+    pub nnz: usize,
+}
+
+impl Assembly {
+    /// Checks the map's sizes against `hnz`, `jnz` and `sigma` of lengths `n_h`, `n_j`, `n_s`.
+    pub fn check(&self, n_h: usize, n_j: usize, n_s: usize) -> Result<(), String> {
+        let values = self.hused.len() + self.hoff.len() + self.outer.len() + self.nz + 2 * self.jeq.len();
+        let n_in = n_s.checked_sub(self.bounded.len()).ok_or("fewer barrier weights than bounds")?;
+        let ok = self.slot.len() == values && self.slot.iter().all(|&s| s < self.nnz)
+            && self.hused.iter().all(|&h| h < n_h) && self.hoff.iter().all(|&h| h < self.hused.len())
+            && self.outer.iter().all(|&[a, b, k]| a < n_j && b < n_j && k < n_in)
+            && self.bounded.iter().all(|&v| v < self.nz) && self.jeq.iter().all(|&e| e < n_j);
+        if ok { Ok(()) } else { Err("the assembly map does not fit the sizes of hnz, jnz and sigma".into()) }
+    }
+
+    /// The positions in `data` of the diagonal of `K`'s variable block, variable by variable.
+    pub fn diagonal(&self) -> &[usize] {
+        let at = self.hused.len() + self.hoff.len() + self.outer.len();
+        &self.slot[at..at + self.nz]
+    }
+
+    /// `K`'s nonzeros into `data` (`nnz` values).
+    pub fn assemble(&self, hnz: &[f64], jnz: &[f64], sigma: &[f64], data: &mut [f64]) {
+        data.fill(0.0);
+        let n_in = sigma.len() - self.bounded.len();
+        let mut diag = vec![self.eps2; self.nz];
+        for (&v, &s) in self.bounded.iter().zip(&sigma[n_in..]) {
+            diag[v] += s;
+        }
+        let used = self.hused.iter().map(|&h| hnz[h]);
+        let other = self.hoff.iter().map(|&o| hnz[self.hused[o]]);
+        let outer = self.outer.iter().map(|&[a, b, k]| sigma[k] * jnz[a] * jnz[b]);
+        let eq = self.jeq.iter().map(|&e| jnz[e]);
+        let values = used.chain(other).chain(outer).chain(diag.iter().copied()).chain(eq.clone()).chain(eq);
+        for (&s, v) in self.slot.iter().zip(values) {
+            data[s] += v;
+        }
+    }
+}
