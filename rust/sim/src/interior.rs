@@ -300,7 +300,8 @@ impl<O: Oracle> Newton<O> {
             None => pt.d.iter().zip(&self.st.floor).map(|(d, f)| d.max(*f)).collect(),
             Some(b) => pt.d.iter().zip(b).map(|(d, b)| d.max(eps1 / b)).collect(),
         };
-        if let (true, Some(k)) = (mu > eps1, beta.or(dual)) {
+        let known = beta.or(dual);
+        if let (true, Some(k)) = (mu > eps1, known) {
             // A continuation starts on its own central path: rows held by a large multiplier
             // keep it and take the distance mu / k (they were eps1 / k from their bounds);
             // without this, beta = mu / s put them 100 times above their multipliers.
@@ -311,7 +312,7 @@ impl<O: Oracle> Newton<O> {
                 }
             }
         }
-        let mut beta: Vec<f64> = match beta.or(dual) {
+        let mut beta: Vec<f64> = match known {
             None => s.iter().map(|s| mu / s).collect(),
             Some(k) => k.iter().zip(&s).map(|(k, s)| k.max(mu / s)).collect(),
         };

@@ -666,6 +666,11 @@ fn failure(f: Failure) -> PyErr {
     }
 }
 
+/// A row-major `dim x cols` array's values column after column, as the stage-wise solve takes them.
+fn by_column(v: &[f64], dim: usize, cols: usize) -> Vec<f64> {
+    (0..cols * dim).map(|j| v[(j % dim) * cols + j / dim]).collect()
+}
+
 /// `K` of `P_j` for one fixed pattern: its assembly from the NLP's nonzeros and its stage-wise
 /// (Riccati) solve (`kkt`). `pattern`: dim, indptr, indices, offsets, nx, dynamics, initial;
 /// `assembly`: hused, hoff, outer_a, outer_b, outer_k, bounded, nz, eps2, jeq, slot.
@@ -718,8 +723,7 @@ impl KKT {
             s => return Err(err(format!("rhs must have shape ({dim},) or ({dim}, k), got {s:?}"))),
         };
         let (dv, rv) = (values(&data), values(&rhs));
-        // Column after column for the solve; rhs is row-major.
-        let mut b: Vec<f64> = (0..cols * dim).map(|j| rv[(j % dim) * cols + j / dim]).collect();
+        let mut b = by_column(&rv, dim, cols);
         let stages = &mut self.stages;
         py.detach(|| {
             stages.factor(&dv)?;
@@ -739,8 +743,7 @@ impl KKT {
             (s, t) => return Err(err(format!("rhs and x must both have shape ({dim}, k), got {s:?} and {t:?}"))),
         };
         let (rv, xv) = (values(&rhs), values(&x));
-        let by_column = |v: &[f64]| (0..cols * dim).map(|j| v[(j % dim) * cols + j / dim]).collect::<Vec<f64>>();
-        self.stages.check(&by_column(&rv), &by_column(&xv), cols).map_err(err)
+        self.stages.check(&by_column(&rv, dim, cols), &by_column(&xv, dim, cols), cols).map_err(err)
 }
 }
 
