@@ -39,6 +39,7 @@ import numpy as np
 from . import _sim
 
 PUSH = 1e-9  # relative distance to a bound under which a start is moved inside
+RESTORE = 1e-3  # relative: the largest distance to a bound that a start restores (InteriorPoint._newton)
 WIDEN = 1e-2  # relative distance a continuation's start may move a slack (InteriorPoint._newton)
 NewtonFailure = _sim.NewtonFailure  # Newton's method on P_j did not converge (or found no interior start)
 
@@ -56,7 +57,7 @@ class InteriorPoint:
             raise ValueError("P_j needs the MPCC's compiled functions (MPCCConfig(compiled=True))")
         structure = {"nz": self.nz, "eq": self._eq, "eq_rhs": self._eq_rhs, "rows": self._rows,
                      "xb": self._xb, "sign": self._sign, "bound": self._bound, "floor": PUSH * self._scale,
-                     "widen": WIDEN * self._scale,
+                     "restore": RESTORE * self._scale, "slack": self._slack, "widen": WIDEN * self._scale,
                      "jrow": self._jrow, "jcol": self._jcol, "eps1": self.eps1, "eps2": self.eps2}
         self._ip = _sim.PjNewton(library, structure, self.kkt.rust)
 
@@ -65,9 +66,18 @@ class InteriorPoint:
         at the solution, the residual's ``inf`` and rounding level ``noise``, the multipliers
         on ``g`` (``on_g``), the Jacobian's nonzeros ``jnz`` and the distances ``d``.
 
-        Start: ``s = max(d(z), floor)``, floor ``eps1 / beta`` for the multipliers ``beta`` of
-        a ``P_j`` solution, else ``PUSH`` (relative); ``beta`` from it, or at least the
-        solver's ``dual``, or ``mu / s``; a continuation (``mu0``) first moves each slack
+        Start: ``z`` moved strictly inside. Without ``beta``, each inequality closer than
+        ``PUSH`` (relative) goes to that distance; with the barrier multipliers ``beta`` of the
+        ``P_j`` solution ``z`` came from, each one closer than half its distance there
+        (``eps1 / beta``, at most ``RESTORE``, relative) goes back to it: variables by clipping,
+        rows of ``g`` by raising their slack (a variable bounded below only that enters no
+        equality row; parameter changes move the rows, not the slacks). Why the cap: a row far
+        from its bound at that solution is inactive, and its predicted distance is as good a
+        start as any; restoring it (an edge row 5 m off, predicted 3 m off) raised an
+        exact-penalty slack by metres, which the iteration then had to undo (on the 4 states of
+        ``admpcc bench label``: 7 % fewer Newton iterations with the cap). Then ``s = max(d(z),
+        PUSH)`` and ``beta`` from it, or at least the solver's ``dual``, or ``mu / s``;
+        a continuation (``mu0``) first moves each slack
         ``s < mu / beta`` out to ``mu / beta`` where that is less than ``WIDEN`` (relative),
         so that the rows its start holds by large multipliers begin on its central path (else
         ``beta = mu / s`` put them 100 times above their multipliers). Step: ``K`` with
@@ -96,7 +106,3 @@ class InteriorPoint:
         ``SingularKKT`` where ``K`` is singular.
         """
         return self._ip.solve(z, lam, p, zc, tol, max_iter, beta, dual, mu0)
-
-    def _distances(self, z, p) -> tuple[np.ndarray, np.ndarray]:
-        """The distances ``d(z)`` of every inequality and the Jacobian's nonzeros at ``z``."""
-        return self._ip.distances(z, p)

@@ -27,7 +27,7 @@ so ``K`` reuses the MPCC's compiled derivative code; only ``dr/dp`` is built her
 Function: ``eta``, the expensive part of the dynamics, is not differentiated).
 
 Solve: Newton's method on the primal-dual conditions with slacks (:mod:`admpcc.interior`)
-from a warm start moved inside (:meth:`SmoothedMPCC._interior`); where it fails, the same with
+from a warm start moved inside (:meth:`InteriorPoint._newton`); where it fails, the same with
 a barrier continuation from ``MU0``, then (the fallback) from ``MU_FAR`` (tyre and look-ahead
 curvature make the MPCC nonconvex along late steering inputs). It stops at ``|r|_inf <= tol``
 or at the rounding level of ``r``. The fallback was IPOPT on ``P_j`` (from the same start, in
@@ -55,7 +55,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .interior import PUSH, InteriorPoint, NewtonFailure
+from .interior import InteriorPoint, NewtonFailure
 from .kkt import Buffered, KKTMatrix, SingularKKT, csc, entries  # noqa: F401 (SingularKKT: solve's error)
 
 EPS1 = 1e-5
@@ -131,8 +131,9 @@ class SmoothedMPCC(InteriorPoint):
 
     # -- structure ----------------------------------------------------------------------------
     def _slacks(self, jac_sp, lbx, ubx) -> None:
-        """The slack of each inequality row: a variable of it bounded below only that enters no
-        equality row (raising it moves nothing else); -1 if none."""
+        """The slack of each inequality row (the nonzero of ``g``'s Jacobian where it enters the
+        row): a variable of it bounded below only that enters no equality row (raising it moves
+        nothing else); -1 if none."""
         jrow, self._jcol = entries(jac_sp)
         self._jrow = jrow
         free = np.ones(self.nz, dtype=bool)
@@ -157,33 +158,6 @@ class SmoothedMPCC(InteriorPoint):
         fn = ca.Function("kkt_p", [z, lam, p, zc], [ca.jacobian(r, p[self._p_cols.tolist()])])
         self._rp, self._rp_matrix = Buffered(fn), csc(fn.sparsity_out(0))
 
-    # -- start ------------------------------------------------------------------------------
-    def _interior(self, z: np.ndarray, p: np.ndarray, beta) -> np.ndarray:
-        """``z`` moved strictly inside. Without ``beta``: each inequality closer than ``PUSH``
-        (relative) goes to that distance. With the barrier multipliers ``beta`` of the solution
-        ``z`` came from: each one closer than half its distance there (``eps1 / beta``) goes
-        back to it. Variables by clipping, rows of ``g`` by raising their slack (parameter
-        changes move the rows, not the slacks)."""
-        if beta is None:
-            target = near = PUSH * self._scale
-        else:
-            target = np.maximum(self.eps1 / beta, PUSH * self._scale)
-            near = 0.5 * target
-        z = z.copy()
-        n_in = self.n_in
-        d_x = self._sign[n_in:] * (z[self._xb] - self._bound[n_in:])
-        for k in np.flatnonzero(d_x < near[n_in:]):
-            z[self._xb[k]] = self._bound[n_in + k] + self._sign[n_in + k] * target[n_in + k]
-        d, jnz = self._distances(z, p)
-        raise_by = np.zeros(self.nz)
-        for k in np.flatnonzero(d[:n_in] < near[:n_in]):
-            a = self._slack[k]
-            coef = self._sign[k] * jnz[a] if a >= 0 else 0.0  # d's change per unit of slack
-            if not coef > 0:
-                raise NewtonFailure(f"no interior start: row {self._rows[k]} of g has no slack")
-            raise_by[self._jcol[a]] = max(raise_by[self._jcol[a]], (target[k] - d[k]) / coef)
-        return z + raise_by
-
     # -- the smoothed policy and its sensitivities ---------------------------------------------
     def multipliers(self, lam_x: np.ndarray, lam_g: np.ndarray):
         """The solver's multipliers (CasADi's signs) as ``(lam, dual)`` for :meth:`solve`."""
@@ -199,7 +173,8 @@ class SmoothedMPCC(InteriorPoint):
         start). Newton starts from ``start`` (default ``z_prev``) with its progress moved to
         ``theta0`` and its stage-0 state set to ``x0``, from the equality multipliers ``lam``
         (default zero), and either the barrier multipliers ``beta`` of the ``P_j`` solution the
-        start comes from (its distances to the bounds are restored, :meth:`_interior`) or the
+        start comes from (its distances to the bounds are restored, up to a cap:
+        :meth:`InteriorPoint._newton`) or the
         solver's ``dual`` multipliers of the MPCC solution it is (:meth:`multipliers`), which
         start the primal-dual iteration. ``tol`` bounds ``|r|_inf``; if Newton's method fails
         (or at once with ``continuation``), the continuation from ``MU0``, then (unless
@@ -216,7 +191,6 @@ class SmoothedMPCC(InteriorPoint):
         z = np.array(z_prev if start is None else start, dtype=float)
         z[lay["x_theta"]] += theta0 - z[lay["x_theta"][0]]
         z[lay["x_state0"]] = x0
-        z = self._interior(z, p, beta)
         lam = np.zeros(self.neq) if lam is None else np.asarray(lam, dtype=float)
         far, continued = False, continuation
         if not continuation:

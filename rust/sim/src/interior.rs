@@ -48,6 +48,11 @@ pub struct Structure {
     pub bound: Vec<f64>,
     /// The start's distance floor without `beta` (`PUSH` times each bound's scale).
     pub floor: Vec<f64>,
+    /// The largest distance a start restores from `beta` (`RESTORE` times each bound's scale).
+    pub restore: Vec<f64>,
+    /// Per row of `rows`, the Jacobian nonzero of its slack (a variable bounded below only
+    /// that enters no equality row, so raising it moves nothing else), or -1.
+    pub slack: Vec<i64>,
     /// How far a continuation's start may move each slack to put it on the central path.
     pub widen: Vec<f64>,
     pub jrow: Vec<usize>,
@@ -133,6 +138,8 @@ impl<O: Oracle> Newton<O> {
         let (ng, n_j, n_h) = oracle.sizes();
         let m = st.rows.len() + st.xb.len();
         let ok = st.sign.len() == m && st.bound.len() == m && st.floor.len() == m && st.widen.len() == m
+            && st.restore.len() == m && st.slack.len() == st.rows.len()
+            && st.slack.iter().all(|&a| a < n_j as i64)
             && st.eq.len() == st.eq_rhs.len()
             && st.jrow.len() == n_j && st.jcol.len() == n_j && st.jrow.iter().all(|&r| r < ng)
             && st.jcol.iter().all(|&c| c < st.nz) && st.rows.iter().chain(&st.eq).all(|&r| r < ng)
@@ -184,14 +191,46 @@ impl<O: Oracle> Newton<O> {
         values.zip(st.sign.iter().zip(&st.bound)).map(|(v, (s, b))| s * (v - b)).collect()
     }
 
-    /// The distances `d(z)` of every inequality and the Jacobian's nonzeros at `z`.
-    pub fn distances(&mut self, z: &[f64], p: &[f64]) -> Result<(Vec<f64>, Vec<f64>), Failure> {
-        if z.len() != self.st.nz {
-            return Err(Failure::Error(format!("z needs {} values", self.st.nz)));
+    /// `z` moved strictly inside, evaluated (`admpcc.interior.InteriorPoint._newton`). Without
+    /// `beta`: each inequality closer than `floor` goes to that distance; with the barrier
+    /// multipliers `beta` of the `P_j` solution `z` came from, each one closer than half its
+    /// distance there (`eps1 / beta`, at most `restore`) goes back to it. Variables by
+    /// clipping, rows of `g` by raising their slack (parameter changes move the rows, not the
+    /// slacks).
+    fn inside(&mut self, z: &[f64], p: &[f64], zc: &[f64], beta: Option<&[f64]>) -> Result<Point, Failure> {
+        let (st, n_in) = (&self.st, self.st.rows.len());
+        let target: Vec<f64> = match beta {
+            None => st.floor.clone(),
+            Some(b) => b.iter().zip(st.floor.iter().zip(&st.restore)).map(|(b, (f, r))| (st.eps1 / b).max(*f).min(*r)).collect(),
+        };
+        let near = |k: usize| if beta.is_some() { 0.5 * target[k] } else { target[k] };
+        let mut z = z.to_vec();
+        for (j, &v) in st.xb.iter().enumerate() {
+            let k = n_in + j;
+            if st.sign[k] * (z[v] - st.bound[k]) < near(k) {
+                z[v] = st.bound[k] + st.sign[k] * target[k];
+            }
         }
-        let (mut g, mut jnz) = (vec![0.0; self.ng], vec![0.0; self.st.jrow.len()]);
-        self.oracle.jac_g(z, p, &mut g, &mut jnz).map_err(Failure::Error)?;
-        Ok((self.distances_at(z, &g), jnz))
+        let not_finite = || Failure::Newton("the functions are not finite at the start".into());
+        let pt = self.evaluate(&z, p, zc)?.ok_or_else(not_finite)?;
+        let st = &self.st;
+        let mut raise = vec![0.0f64; st.nz];
+        let mut raised = false;
+        for k in (0..n_in).filter(|&k| pt.d[k] < near(k)) {
+            let a = st.slack[k];
+            let coef = if a >= 0 { st.sign[k] * pt.jnz[a as usize] } else { 0.0 }; // d's change per unit of slack
+            if !(coef > 0.0) {
+                return Err(Failure::Newton(format!("no interior start: row {} of g has no slack", st.rows[k])));
+            }
+            let v = st.jcol[a as usize];
+            raise[v] = raise[v].max((target[k] - pt.d[k]) / coef);
+            raised = true;
+        }
+        if !raised {
+            return Ok(pt);
+        }
+        z.iter_mut().zip(&raise).for_each(|(z, r)| *z += r);
+        self.evaluate(&z, p, zc)?.ok_or_else(not_finite)
     }
 
     /// The multipliers on the rows of `g`: `lam` on the equality rows, `-sign beta` on the others.
@@ -282,8 +321,8 @@ impl<O: Oracle> Newton<O> {
 
     /// Newton's method from `(z, lam)` (`admpcc.interior.InteriorPoint._newton` documents the
     /// start, step, line search and stopping rules): `beta` the barrier multipliers of the
-    /// `P_j` solution the start comes from, else the solver's `dual`; `mu0` the start of a
-    /// barrier continuation.
+    /// `P_j` solution the start comes from, else the solver's `dual`, if any; `mu0` the start
+    /// of a barrier continuation.
     #[allow(clippy::too_many_arguments)]
     pub fn solve(&mut self, z: &[f64], lam: &[f64], p: &[f64], zc: &[f64], tol: f64, max_iter: usize,
                  beta: Option<&[f64]>, dual: Option<&[f64]>, mu0: Option<f64>) -> Result<Solution, Failure> {
@@ -294,12 +333,9 @@ impl<O: Oracle> Newton<O> {
         }
         let eps1 = self.st.eps1;
         self.delta = 0.0;
-        let mut pt = self.evaluate(z, p, zc)?.ok_or_else(|| Failure::Newton("the functions are not finite at the start".into()))?;
+        let mut pt = self.inside(z, p, zc, beta)?;
         let mut mu = mu0.map_or(eps1, |m| m.max(eps1));
-        let mut s: Vec<f64> = match beta {
-            None => pt.d.iter().zip(&self.st.floor).map(|(d, f)| d.max(*f)).collect(),
-            Some(b) => pt.d.iter().zip(b).map(|(d, b)| d.max(eps1 / b)).collect(),
-        };
+        let mut s: Vec<f64> = pt.d.iter().zip(&self.st.floor).map(|(d, f)| d.max(*f)).collect();
         let known = beta.or(dual);
         if let (true, Some(k)) = (mu > eps1, known) {
             // A continuation starts on its own central path: rows held by a large multiplier

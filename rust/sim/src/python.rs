@@ -666,11 +666,6 @@ fn failure(f: Failure) -> PyErr {
     }
 }
 
-/// A row-major `dim x cols` array's values column after column, as the stage-wise solve takes them.
-fn by_column(v: &[f64], dim: usize, cols: usize) -> Vec<f64> {
-    (0..cols * dim).map(|j| v[(j % dim) * cols + j / dim]).collect()
-}
-
 /// `K` of `P_j` for one fixed pattern: its assembly from the NLP's nonzeros and its stage-wise
 /// (Riccati) solve (`kkt`). `pattern`: dim, indptr, indices, offsets, nx, dynamics, initial;
 /// `assembly`: hused, hoff, outer_a, outer_b, outer_k, bounded, nz, eps2, jeq, slot.
@@ -723,14 +718,13 @@ impl KKT {
             s => return Err(err(format!("rhs must have shape ({dim},) or ({dim}, k), got {s:?}"))),
         };
         let (dv, rv) = (values(&data), values(&rhs));
-        let mut b = by_column(&rv, dim, cols);
+        let mut b = rv.into_owned();
         let stages = &mut self.stages;
         py.detach(|| {
             stages.factor(&dv)?;
             stages.solve(&mut b, cols, true)
         }).map_err(SingularKKT::new_err)?;
-        let out: Vec<f64> = (0..cols * dim).map(|j| b[(j % cols) * dim + j / cols]).collect();
-        let arr = out.into_pyarray(py);
+        let arr = b.into_pyarray(py);
         Ok(if rhs.ndim() == 1 { arr.into_any() } else { arr.reshape([dim, cols])?.into_any() })
         }
 
@@ -743,12 +737,13 @@ impl KKT {
             (s, t) => return Err(err(format!("rhs and x must both have shape ({dim}, k), got {s:?} and {t:?}"))),
         };
         let (rv, xv) = (values(&rhs), values(&x));
-        self.stages.check(&by_column(&rv, dim, cols), &by_column(&xv, dim, cols), cols).map_err(err)
+        self.stages.check(&rv, &xv, cols).map_err(err)
 }
 }
 
 /// Newton's method on `P_j` (`interior`) over the MPCC's compiled `library`. `structure`: nz,
-/// eq, eq_rhs, rows, xb, sign, bound, floor, widen, jrow, jcol, eps1, eps2 (`interior::Structure`).
+/// eq, eq_rhs, rows, xb, sign, bound, floor, restore, slack, widen, jrow, jcol, eps1, eps2
+/// (`interior::Structure`).
 #[pyclass(module = "admpcc._sim")]
 struct PjNewton {
     inner: Newton<NlpFunctions>,
@@ -775,7 +770,8 @@ impl PjNewton {
         let s = structure;
         let st = Structure { nz: item(s, "nz")?, eq: item(s, "eq")?, eq_rhs: item(s, "eq_rhs")?, rows: item(s, "rows")?,
                              xb: item(s, "xb")?, sign: item(s, "sign")?, bound: item(s, "bound")?,
-                             floor: item(s, "floor")?, widen: item(s, "widen")?, jrow: item(s, "jrow")?, jcol: item(s, "jcol")?,
+                             floor: item(s, "floor")?, restore: item(s, "restore")?, slack: item(s, "slack")?,
+                             widen: item(s, "widen")?, jrow: item(s, "jrow")?, jcol: item(s, "jcol")?,
                              eps1: item(s, "eps1")?, eps2: item(s, "eps2")? };
         let oracle = NlpFunctions::load(library).map_err(|e| PyOSError::new_err(e))?;
         let inner = Newton::new(st, oracle, kkt.assembly.clone(), kkt.stages.clone()).map_err(err)?;
@@ -800,12 +796,6 @@ impl PjNewton {
     #[getter]
     fn corrections(&self) -> usize {
         self.inner.corrections()
-    }
-
-    /// The distances `d(z)` of every inequality and the Jacobian's nonzeros at `(z, p)`.
-    fn distances<'py>(&mut self, py: Python<'py>, z: ArrayIn<'py>, p: ArrayIn<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-        let (d, jnz) = self.inner.distances(&values(&z), &values(&p)).map_err(failure)?;
-        Ok((vector(py, d), vector(py, jnz)))
     }
 }
 

@@ -51,7 +51,7 @@ fn newton(eps2: f64, bent: bool) -> Newton<Toy> {
     // inequality; its Jacobian entry still sits in the pattern.
     let st = Structure { nz: 6, eq: vec![0, 1, 2], eq_rhs: vec![0.0, 1.0, 0.0], rows: vec![3], xb: vec![5],
                          sign: vec![-1.0, 1.0], bound: vec![0.3, 0.0], floor: vec![1e-9; 2],
-                         widen: vec![1e-2; 2],
+                         restore: vec![1e-3; 2], slack: vec![-1], widen: vec![1e-2; 2],
                          jrow: JAC.iter().map(|e| e.0).collect(), jcol: JAC.iter().map(|e| e.1).collect(),
                          eps1: 1e-5, eps2 };
     // K's entries, in the order of the assembly's values (kkt::Assembly); equality rows of
@@ -128,4 +128,21 @@ fn corrects_the_inertia_where_the_hessian_is_not_convex() {
     let mut plain = newton(1e-6, false);
     plain.solve(&start, &[0.0; 3], &[], &start, 1e-10, 40, None, None, None).unwrap();
     assert_eq!(plain.corrections(), 0);
+}
+
+#[test]
+fn moves_the_start_inside() {
+    let mut nt = newton(1e-6, false);
+    let inner = [1.0, 0.0, 1.0, 0.0, 1.0, 0.5];
+    let reference = nt.solve(&inner, &[0.0; 3], &[], &inner, 1e-10, 40, None, None, None).unwrap();
+    // w_2 below its bound: clipped inside first.
+    let below = [1.0, 0.0, 1.0, 0.0, 1.0, -0.1];
+    let sol = nt.solve(&below, &[0.0; 3], &[], &inner, 1e-10, 40, None, None, None).unwrap();
+    assert!(sol.z.iter().zip(&reference.z).all(|(a, b)| (a - b).abs() < 1e-7));
+    // w_1 past its row, which has no slack to raise.
+    let past = [1.0, 0.0, 1.0, 0.4, 1.0, 0.5];
+    match nt.solve(&past, &[0.0; 3], &[], &inner, 1e-10, 40, None, None, None) {
+        Err(Failure::Newton(m)) => assert!(m.contains("no interior start: row 3 of g"), "{m}"),
+        _ => panic!("a row without a slack cannot be moved inside"),
+    }
 }

@@ -73,8 +73,8 @@ fn solves_structured_kkt_systems() {
         kkt.solve(&mut x, 2, true).unwrap();
         for col in 0..2 {
             for r in 0..dim {
-                let kx: f64 = (0..dim).map(|c| k[r][c] * x[col * dim + c]).sum();
-                assert!((kx - b[col * dim + r]).abs() < 1e-10, "seed {seed} row {r}: {kx} vs {}", b[col * dim + r]);
+                let kx: f64 = (0..dim).map(|c| k[r][c] * x[c * 2 + col]).sum();
+                assert!((kx - b[r * 2 + col]).abs() < 1e-10, "seed {seed} row {r}: {kx} vs {}", b[r * 2 + col]);
             }
         }
     }
@@ -97,12 +97,14 @@ fn falls_back_to_dense_lu_where_a_stage_block_is_singular() {
     let (indptr, indices, data) = csc(&k);
     let mut kkt = StageKkt::new(dim, indptr, indices, offsets, 2, dyn_rows, init_rows).unwrap();
     kkt.factor(&data).unwrap();
-    let b: Vec<f64> = (0..dim).map(|i| (i % 5) as f64 - 2.0).collect();
+    let b: Vec<f64> = (0..3 * dim).map(|i| (i % 5) as f64 - 2.0).collect();
     let mut x = b.clone();
-    kkt.solve(&mut x, 1, true).unwrap();
-    for r in 0..dim {
-        let kx: f64 = (0..dim).map(|c| k[r][c] * x[c]).sum();
-        assert!((kx - b[r]).abs() < 1e-9, "row {r}: {kx} vs {}", b[r]);
+    kkt.solve(&mut x, 3, true).unwrap();
+    for col in 0..3 {
+        for r in 0..dim {
+            let kx: f64 = (0..dim).map(|c| k[r][c] * x[c * 3 + col]).sum();
+            assert!((kx - b[r * 3 + col]).abs() < 1e-9, "row {r}: {kx} vs {}", b[r * 3 + col]);
+        }
     }
 }
 

@@ -4,7 +4,7 @@ use super::StageKkt;
 
 impl StageKkt {
     /// The paper's Remark 1 as numbers, for `K x = b` with the last factorised `K` (`cols`
-    /// columns, one after another): the condition estimate `|K_s|_1 |x_s|_1 / |b_s|_1` of the
+    /// columns stored row after row, as in `solve`): the condition estimate `|K_s|_1 |x_s|_1 / |b_s|_1` of the
     /// last column in the equilibrated system (`K_s = D K D`, `D` one over the square root of
     /// each column's largest entry, `x_s = x / D`, `b_s = D b`) and the relative residual
     /// `|K x - b|_F / (|K|_F |x|_F + |b|_F)` of all columns.
@@ -20,20 +20,12 @@ impl StageKkt {
         }).collect();
         let ks_norm = (0..dim).map(|c| column(c).map(|i| (self.data[i] * scale[self.indices[i]]).abs()).sum::<f64>() * scale[c])
             .fold(0.0f64, f64::max);
-        let last = (cols - 1) * dim;
-        let xs: f64 = (0..dim).map(|r| (x[last + r] / scale[r]).abs()).sum();
-        let bs: f64 = (0..dim).map(|r| (scale[r] * b[last + r]).abs()).sum();
-        let (mut res, mut kx) = (0.0, vec![0.0; dim]);
-        for col in 0..cols {
-            let (xc, bc) = (&x[col * dim..(col + 1) * dim], &b[col * dim..(col + 1) * dim]);
-            kx.fill(0.0);
-            for c in 0..dim {
-                for i in column(c) {
-                    kx[self.indices[i]] += self.data[i] * xc[c];
-                }
-            }
-            res += kx.iter().zip(bc).map(|(a, b)| (a - b) * (a - b)).sum::<f64>();
-        }
+        let last = cols - 1;
+        let xs: f64 = (0..dim).map(|r| (x[r * cols + last] / scale[r]).abs()).sum();
+        let bs: f64 = (0..dim).map(|r| (scale[r] * b[r * cols + last]).abs()).sum();
+        let mut kx = vec![0.0; dim * cols];
+        self.multiply(x, cols, &mut kx);
+        let res: f64 = kx.iter().zip(b).map(|(a, b)| (a - b) * (a - b)).sum();
         let norm = |v: &[f64]| v.iter().map(|a| a * a).sum::<f64>().sqrt();
         Ok((ks_norm * xs / bs, res.sqrt() / (norm(&self.data) * norm(x) + norm(b))))
     }

@@ -1,5 +1,5 @@
 //! Small dense kernels of the stage blocks: LU with partial pivoting, its solve, a
-//! positive-definiteness test and a dot product.
+//! positive-definiteness test and an axpy.
 
 /// Dense row-major `n x n` LU with partial pivoting, in place; `false` if a pivot is below
 /// `1e-14` of the largest original entry of its row (or not finite): the blocks mix barrier
@@ -49,23 +49,36 @@ pub(super) fn positive_definite(a: &[f64], n: usize, l: &mut [f64]) -> bool {
     true
 }
 
-pub(super) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+/// `y += a x`.
+pub(super) fn add_scaled(y: &mut [f64], a: f64, x: &[f64]) {
+    y.iter_mut().zip(x).for_each(|(o, v)| *o += a * v);
 }
 
-/// Solves `A x = b` in place with the factors of `lu_factor`.
-pub(super) fn lu_solve(a: &[f64], n: usize, piv: &[usize], b: &mut [f64]) {
+/// Solves `A X = B` in place with the factors of `lu_factor`, `B` of `w` columns stored row
+/// after row (`B[r * w + c]`).
+pub(super) fn lu_solve(a: &[f64], n: usize, piv: &[usize], b: &mut [f64], w: usize) {
     // The factors' rows were swapped whole, so the permutation comes first.
     for k in 0..n {
-        b.swap(k, piv[k]);
+        if piv[k] != k {
+            for c in 0..w {
+                b.swap(k * w + c, piv[k] * w + c);
+            }
+        }
     }
     for k in 0..n {
+        let (done, rest) = b.split_at_mut((k + 1) * w);
+        let bk = &done[k * w..];
         for i in k + 1..n {
-            b[i] -= a[i * n + k] * b[k];
+            add_scaled(&mut rest[(i - k - 1) * w..(i - k) * w], -a[i * n + k], bk);
         }
     }
     for k in (0..n).rev() {
-        let s: f64 = (k + 1..n).map(|c| a[k * n + c] * b[c]).sum();
-        b[k] = (b[k] - s) / a[k * n + k];
+        let (head, solved) = b.split_at_mut((k + 1) * w);
+        let bk = &mut head[k * w..];
+        for c in k + 1..n {
+            add_scaled(bk, -a[k * n + c], &solved[(c - k - 1) * w..(c - k) * w]);
+        }
+        let d = a[k * n + k];
+        bk.iter_mut().for_each(|v| *v /= d);
     }
 }

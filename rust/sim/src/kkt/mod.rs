@@ -34,7 +34,7 @@ mod condition;
 mod dense;
 
 pub use assembly::Assembly;
-use dense::{dot, lu_factor, lu_solve, positive_definite};
+use dense::{add_scaled, lu_factor, lu_solve, positive_definite};
 
 /// Per stage: sizes, the blocks of `K` and their factorisation.
 #[derive(Clone, Debug, Default)]
@@ -47,7 +47,7 @@ struct Stage {
     piv: Vec<usize>,
     gain: Vec<f64>,    // M_ww^-1 M_wz, nw x nx
     p: Vec<f64>,       // P_i, nx x nx
-    // per column of a solve
+    // per solve, one row per column of the right-hand side
     mv: Vec<f64>,      // m_i
     lv: Vec<f64>,      // M_ww^-1 m_w
     pv: Vec<f64>,      // p_i
@@ -267,16 +267,10 @@ impl StageKkt {
             if !lu_factor(&mut st.lu, nw, &mut st.piv) {
                 return Err(format!("stage {i}'s reduced input Hessian is singular"));
             }
-            let mut col = vec![0.0; nw];
-            for k in 0..nx {
-                for r in 0..nw {
-                    col[r] = st.m[(nx + r) * n + k];
-                }
-                lu_solve(&st.lu, nw, &st.piv, &mut col);
-                for r in 0..nw {
-                    st.gain[r * nx + k] = col[r];
-                }
+            for r in 0..nw {
+                st.gain[r * nx..(r + 1) * nx].copy_from_slice(&st.m[(nx + r) * n..(nx + r) * n + nx]);
             }
+            lu_solve(&st.lu, nw, &st.piv, &mut st.gain, nx);
             for r in 0..nx {
                 let (mz, mw) = st.m[r * n..(r + 1) * n].split_at(nx);
                 let prow = &mut st.p[r * nx..(r + 1) * nx];
@@ -292,95 +286,141 @@ impl StageKkt {
         Ok(())
     }
 
-    /// `K^-1 b` for the last factorised `K`, `b` one column of `dim` values.
-    fn substitute(&mut self, b: &[f64], x: &mut [f64]) {
+    /// `K^-1 B` for the last factorised `K` into `x`: `w` columns stored row after row
+    /// (`B[r * w + c]`), so that every stage operation runs along the columns at once.
+    fn substitute(&mut self, b: &[f64], x: &mut [f64], w: usize) {
         if let Some((lu, piv, scale)) = &self.dense {
-            x.iter_mut().zip(b.iter().zip(scale)).for_each(|(o, (v, s))| *o = v * s);
-            lu_solve(lu, self.dim, piv, x);
-            x.iter_mut().zip(scale).for_each(|(o, s)| *o *= s);
+            for (r, s) in scale.iter().enumerate() {
+                x[r * w..(r + 1) * w].iter_mut().zip(&b[r * w..(r + 1) * w]).for_each(|(o, v)| *o = v * s);
+            }
+            lu_solve(lu, self.dim, piv, x, w);
+            for (r, s) in scale.iter().enumerate() {
+                x[r * w..(r + 1) * w].iter_mut().for_each(|o| *o *= s);
+            }
             return;
         }
         let (nx, last) = (self.nx, self.stages.len() - 1);
         let (e, g) = (&self.blocks[self.e..self.e + last * nx], &self.blocks[self.e + last * nx..]);
-        let bt = &mut self.work[..nx];
+        let (mut bt, mut t) = (vec![0.0; nx * w], vec![0.0; w]);
         for i in (0..=last).rev() {
             let (head, tail) = self.stages.split_at_mut(i + 1);
             let st = &mut head[i];
             let (n, off) = (st.n, self.offsets[i]);
             let nw = n - nx;
-            st.mv.copy_from_slice(&b[off..off + n]);
+            st.mv.clear();
+            st.mv.extend_from_slice(&b[off * w..(off + n) * w]);
             if i < last {
                 let (nxt, c) = (&tail[0], &self.blocks[st.c..st.c + nx * n]);
                 for k in 0..nx {
-                    bt[k] = b[self.dyn_rows[i * nx + k]] / e[i * nx + k];
+                    let ek = e[i * nx + k];
+                    bt[k * w..(k + 1) * w].iter_mut().zip(&b[self.dyn_rows[i * nx + k] * w..]).for_each(|(o, v)| *o = v / ek);
                 }
                 for k in 0..nx {
-                    let t = dot(&nxt.p[k * nx..(k + 1) * nx], bt) - nxt.pv[k];
-                    st.mv.iter_mut().zip(&c[k * n..(k + 1) * n]).for_each(|(o, v)| *o += v * t);
+                    t.iter_mut().zip(&nxt.pv[k * w..(k + 1) * w]).for_each(|(o, v)| *o = -v);
+                    for j in 0..nx {
+                        add_scaled(&mut t, nxt.p[k * nx + j], &bt[j * w..(j + 1) * w]);
+                    }
+                    for r in 0..n {
+                        add_scaled(&mut st.mv[r * w..(r + 1) * w], c[k * n + r], &t);
+                    }
                 }
             }
-            st.lv.copy_from_slice(&st.mv[nx..]);
-            lu_solve(&st.lu, nw, &st.piv, &mut st.lv);
+            st.lv.clear();
+            st.lv.extend_from_slice(&st.mv[nx * w..]);
+            lu_solve(&st.lu, nw, &st.piv, &mut st.lv, w);
+            st.pv.clear();
+            st.pv.extend_from_slice(&st.mv[..nx * w]);
             for r in 0..nx {
-                st.pv[r] = st.mv[r] - dot(&st.m[r * n + nx..(r + 1) * n], &st.lv);
+                for j in 0..nw {
+                    add_scaled(&mut st.pv[r * w..(r + 1) * w], -st.m[r * n + nx + j], &st.lv[j * w..(j + 1) * w]);
+                }
             }
         }
-        let mut z: Vec<f64> = (0..nx).map(|k| b[self.init_rows[k]] / g[k]).collect();
-        let mut zn = vec![0.0; nx];
+        let mut z = vec![0.0; nx * w];
+        for k in 0..nx {
+            z[k * w..(k + 1) * w].iter_mut().zip(&b[self.init_rows[k] * w..(self.init_rows[k] + 1) * w]).for_each(|(o, v)| *o = v / g[k]);
+        }
+        let mut zn = vec![0.0; nx * w];
         for i in 0..=last {
             let st = &self.stages[i];
             let (n, off) = (st.n, self.offsets[i]);
-            x[off..off + nx].copy_from_slice(&z);
+            let (stage, after) = x[off * w..].split_at_mut(n * w);
+            stage[..nx * w].copy_from_slice(&z);
             for r in 0..n - nx {
-                x[off + nx + r] = st.lv[r] - dot(&st.gain[r * nx..(r + 1) * nx], &z);
+                let xr = &mut stage[(nx + r) * w..(nx + r + 1) * w];
+                xr.copy_from_slice(&st.lv[r * w..(r + 1) * w]);
+                for k in 0..nx {
+                    add_scaled(xr, -st.gain[r * nx + k], &z[k * w..(k + 1) * w]);
+                }
             }
+            // The multipliers' rows come after every variable.
+            let mut put = |r: usize, v: &[f64]| after[(r - off - n) * w..(r - off - n + 1) * w].copy_from_slice(v);
             if i == 0 {
                 for k in 0..nx {
-                    let my = dot(&st.m[k * n..(k + 1) * n], &x[off..off + n]);
-                    x[self.init_rows[k]] = (st.mv[k] - my) / g[k];
+                    t.copy_from_slice(&st.mv[k * w..(k + 1) * w]);
+                    for j in 0..n {
+                        add_scaled(&mut t, -st.m[k * n + j], &stage[j * w..(j + 1) * w]);
+                    }
+                    t.iter_mut().for_each(|v| *v /= g[k]);
+                    put(self.init_rows[k], &t);
                 }
             }
             if i < last {
                 let (nxt, c) = (&self.stages[i + 1], &self.blocks[st.c..st.c + nx * n]);
                 for k in 0..nx {
-                    zn[k] = b[self.dyn_rows[i * nx + k]] / e[i * nx + k] - dot(&c[k * n..(k + 1) * n], &x[off..off + n]);
+                    let ek = e[i * nx + k];
+                    let zk = &mut zn[k * w..(k + 1) * w];
+                    zk.iter_mut().zip(&b[self.dyn_rows[i * nx + k] * w..]).for_each(|(o, v)| *o = v / ek);
+                    for j in 0..n {
+                        add_scaled(zk, -c[k * n + j], &stage[j * w..(j + 1) * w]);
+                    }
                 }
                 for k in 0..nx {
-                    x[self.dyn_rows[i * nx + k]] = -(dot(&nxt.p[k * nx..(k + 1) * nx], &zn) - nxt.pv[k]) / e[i * nx + k];
+                    let ek = e[i * nx + k];
+                    t.copy_from_slice(&nxt.pv[k * w..(k + 1) * w]);
+                    for j in 0..nx {
+                        add_scaled(&mut t, -nxt.p[k * nx + j], &zn[j * w..(j + 1) * w]);
+                    }
+                    t.iter_mut().for_each(|v| *v /= ek);
+                    put(self.dyn_rows[i * nx + k], &t);
                 }
                 std::mem::swap(&mut z, &mut zn);
             }
         }
     }
 
-    /// `K^-1 B` for the last factorised `K`: `B` holds `cols` columns of `dim` values, one after
-    /// another, and is overwritten by the solution; `refine`: one refinement step each (module
-    /// docs; a Newton step does without it).
+    /// `out = K X` for the last factorised `K`, `X` of `w` columns stored row after row.
+    fn multiply(&self, x: &[f64], w: usize, out: &mut [f64]) {
+        out.fill(0.0);
+        for c in 0..self.dim {
+            for idx in self.indptr[c]..self.indptr[c + 1] {
+                let r = self.indices[idx];
+                add_scaled(&mut out[r * w..(r + 1) * w], self.data[idx], &x[c * w..(c + 1) * w]);
+            }
+        }
+    }
+
+    /// `K^-1 B` for the last factorised `K`: `B` holds `cols` columns of `dim` values stored
+    /// row after row (`B[r * cols + c]`, numpy's layout of a `(dim, cols)` array) and is
+    /// overwritten by the solution; `refine`: one refinement step (module docs; a Newton step
+    /// does without it).
     pub fn solve(&mut self, b: &mut [f64], cols: usize, refine: bool) -> Result<(), String> {
         if self.data.is_empty() {
             return Err("solve before factor".into());
         }
-        if b.len() != self.dim * cols {
+        if cols == 0 || b.len() != self.dim * cols {
             return Err(format!("right-hand side has {} values, expected {} x {cols}", b.len(), self.dim));
         }
-        let dim = self.dim;
-        let (mut x, mut dx, mut r) = (vec![0.0; dim], vec![0.0; dim], vec![0.0; dim]);
-        for col in b.chunks_exact_mut(dim) {
-            self.substitute(col, &mut x);
-            if !refine {
-                col.copy_from_slice(&x);
-                continue;
-            }
-            r.copy_from_slice(col);
-            for c in 0..dim {
-                for idx in self.indptr[c]..self.indptr[c + 1] {
-                    r[self.indices[idx]] -= self.data[idx] * x[c];
-                }
-            }
-            self.substitute(&r, &mut dx);
-            for (out, (xi, di)) in col.iter_mut().zip(x.iter().zip(&dx)) {
-                *out = xi + di;
-            }
+        let mut x = vec![0.0; b.len()];
+        self.substitute(b, &mut x, cols);
+        if refine {
+            let mut r = vec![0.0; b.len()];
+            self.multiply(&x, cols, &mut r);
+            r.iter_mut().zip(b.iter()).for_each(|(o, v)| *o = v - *o);
+            self.substitute(&r, b, cols);
+            b.iter_mut().zip(&x).for_each(|(o, v)| *o += v);
+        } else {
+            b.copy_from_slice(&x);
         }
         Ok(())
     }
