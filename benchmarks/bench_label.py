@@ -8,7 +8,10 @@ FATROP solves of the first rollout and every ``P_j`` Newton solve) and in sensit
 the closed-loop propagation) of the rollouts that finished (the rest is rollouts abandoned when
 a ``P_j`` solve failed), Newton iterations, fallback continuations, rollouts re-centred
 at the MPCC's solutions from some stage on (:mod:`admpcc.diff_mpcc`), rejected candidates, and
-``l`` before and after.
+``l`` before and after; ``work``: what the Rust Newton iteration spent
+(:attr:`admpcc._sim.PjNewton.work`: steps, those of failed attempts included, Hessian and
+Jacobian evaluations, inertia corrections, and the seconds in the evaluations, in the KKT
+factorisations and solves, and in all).
 
     run() -> {"seconds_per_label", "solve_fraction", "H", "iters", "labels": [...]}
 """
@@ -32,7 +35,9 @@ def run(n_states: int = 4, H: int = H_DEFAULT, n_iter: int = 10, mu: float = 1.2
     _, diff = paper_setup(track_path)
     eta = eta_from_mu(mu)
     labels, failed = [], []
+    newton = diff.smoothed._ip
     for x, theta in lap_states(diff, mu, n_states):
+        before = newton.work
         try:
             res = diff.optimize(x, theta, eta, H=H, n_iter=n_iter)
         except (NewtonFailure, SingularKKT) as e:  # the first rollout: no label at this state
@@ -44,7 +49,8 @@ def run(n_states: int = 4, H: int = H_DEFAULT, n_iter: int = 10, mu: float = 1.2
                        "newton_iterations": res.newton_iterations, "fallbacks": res.fallbacks,
                        "recentred": res.recentred,
                        "rejected": int(len(res.accepted) - sum(res.accepted)),
-                       "loss_first": finite[0], "loss_best": res.loss, "q": res.q.tolist()})
+                       "loss_first": finite[0], "loss_best": res.loss, "q": res.q.tolist(),
+                       "work": {k: v - before[k] for k, v in newton.work.items()}})
     total = sum(lab["seconds"] for lab in labels) or np.nan
     return {"seconds_per_label": total / max(len(labels), 1),
             "solve_fraction": sum(lab["solve_s"] for lab in labels) / total,
@@ -54,10 +60,13 @@ def run(n_states: int = 4, H: int = H_DEFAULT, n_iter: int = 10, mu: float = 1.2
 
 def format_table(result: dict) -> str:
     lines = [f"{'theta m':>8} {'vx':>6} {'s/label':>8} {'solve s':>8} {'sens s':>7} {'Newton':>7} "
+             f"{'steps':>6} {'eval s':>6} {'KKT s':>6} "
              f"{'fallbk':>6} {'recent':>6} {'reject':>6} {'l first':>10} {'l best':>10}  q"]
     for lab in result["labels"]:
+        w = lab["work"]
         lines.append(f"{lab['theta']:8.1f} {lab['vx']:6.2f} {lab['seconds']:8.2f} {lab['solve_s']:8.2f} "
-                     f"{lab['sensitivity_s']:7.2f} {lab['newton_iterations']:7d} {lab['fallbacks']:6d} "
+                     f"{lab['sensitivity_s']:7.2f} {lab['newton_iterations']:7d} {w['steps']:6d} "
+                     f"{w['hessian_s'] + w['jacobian_s']:6.2f} {w['kkt_s']:6.2f} {lab['fallbacks']:6d} "
                      f"{lab['recentred']:6d} {lab['rejected']:6d} {lab['loss_first']:10.0f} "
                      f"{lab['loss_best']:10.0f}  "
                      + ", ".join(f"{v:.4g}" for v in lab["q"]))

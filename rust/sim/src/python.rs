@@ -792,10 +792,22 @@ impl PjNewton {
         solution_dict(py, out.map_err(failure)?)
     }
 
-    /// Factorisations with a shifted Hessian (inertia corrections) so far.
+    /// What the solves so far cost (`interior::Work`): a dict of steps (Newton steps, failed
+    /// solves included), hessians, jacobians (evaluations), corrections (inertia corrections),
+    /// and the seconds hessian_s, jacobian_s, kkt_s (factorisations and solves) and seconds.
     #[getter]
-    fn corrections(&self) -> usize {
-        self.inner.corrections()
+    fn work<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let w = self.inner.work();
+        let d = PyDict::new(py);
+        d.set_item("steps", w.steps)?;
+        d.set_item("hessians", w.hessians)?;
+        d.set_item("jacobians", w.jacobians)?;
+        d.set_item("corrections", w.corrections)?;
+        d.set_item("hessian_s", w.hessian_s)?;
+        d.set_item("jacobian_s", w.jacobian_s)?;
+        d.set_item("kkt_s", w.kkt_s)?;
+        d.set_item("seconds", w.seconds)?;
+        Ok(d)
     }
 }
 

@@ -123,11 +123,11 @@ fn corrects_the_inertia_where_the_hessian_is_not_convex() {
     let start = [1.0, 0.0, 1.0, 0.0, 1.0, 0.05];
     let sol = nt.solve(&start, &[0.0; 3], &[], &start, 1e-10, 40, None, None, None).unwrap();
     assert!((sol.z[5] - 0.5f64.sqrt()).abs() < 1e-4, "w_2 = {}", sol.z[5]);
-    assert!(nt.corrections() > 0);
+    assert!(nt.work().corrections > 0);
     // The convex problem needs none.
     let mut plain = newton(1e-6, false);
     plain.solve(&start, &[0.0; 3], &[], &start, 1e-10, 40, None, None, None).unwrap();
-    assert_eq!(plain.corrections(), 0);
+    assert_eq!(plain.work().corrections, 0);
 }
 
 #[test]

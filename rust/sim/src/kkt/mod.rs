@@ -215,9 +215,10 @@ impl StageKkt {
     /// The Riccati recursion on `self.data`; an error names a singular (or non-finite) stage.
     fn riccati(&mut self) -> Result<(), String> {
         let (nx, data) = (self.nx, &self.data);
-        self.blocks.fill(0.0);
+        // Every nonzero of K has a slot of its own (but J' entries, which share the dump), so
+        // stores suffice; the blocks' structural zeros stay as `new` left them.
         for (&d, &v) in self.dest.iter().zip(data) {
-            self.blocks[d] += v;
+            self.blocks[d] = v;
         }
         let diagonals = &self.blocks[self.e..self.e + self.dyn_rows.len() + nx];
         if let Some(k) = diagonals.iter().position(|v| !(v.abs() > 0.0 && v.is_finite())) {
@@ -249,11 +250,17 @@ impl StageKkt {
                         row.iter_mut().zip(&c[k * n..(k + 1) * n]).for_each(|(o, v)| *o += prk * v);
                     }
                 }
+                // M is symmetric: its upper triangle, then mirrored.
                 for r in 0..n {
-                    let row = &mut st.m[r * n..(r + 1) * n];
+                    let row = &mut st.m[r * n + r..(r + 1) * n];
                     for k in 0..nx {
                         let ckr = c[k * n + r];
-                        row.iter_mut().zip(&pc[k * n..(k + 1) * n]).for_each(|(o, v)| *o += ckr * v);
+                        row.iter_mut().zip(&pc[k * n + r..(k + 1) * n]).for_each(|(o, v)| *o += ckr * v);
+                    }
+                }
+                for r in 1..n {
+                    for col in 0..r {
+                        st.m[r * n + col] = st.m[col * n + r];
                     }
                 }
             }
@@ -288,7 +295,10 @@ impl StageKkt {
 
     /// `K^-1 B` for the last factorised `K` into `x`: `w` columns stored row after row
     /// (`B[r * w + c]`), so that every stage operation runs along the columns at once.
-    fn substitute(&mut self, b: &[f64], x: &mut [f64], w: usize) {
+    /// `ONE`: a single column, known at compile time (the Newton step's solve, whose short
+    /// column loops would otherwise cost more than their arithmetic).
+    fn substitute<const ONE: bool>(&mut self, b: &[f64], x: &mut [f64], w: usize) {
+        let w = if ONE { 1 } else { w };
         if let Some((lu, piv, scale)) = &self.dense {
             for (r, s) in scale.iter().enumerate() {
                 x[r * w..(r + 1) * w].iter_mut().zip(&b[r * w..(r + 1) * w]).for_each(|(o, v)| *o = v * s);
@@ -412,12 +422,13 @@ impl StageKkt {
             return Err(format!("right-hand side has {} values, expected {} x {cols}", b.len(), self.dim));
         }
         let mut x = vec![0.0; b.len()];
-        self.substitute(b, &mut x, cols);
+        let substitute = if cols == 1 { Self::substitute::<true> } else { Self::substitute::<false> };
+        substitute(self, b, &mut x, cols);
         if refine {
             let mut r = vec![0.0; b.len()];
             self.multiply(&x, cols, &mut r);
             r.iter_mut().zip(b.iter()).for_each(|(o, v)| *o = v - *o);
-            self.substitute(&r, b, cols);
+            substitute(self, &r, b, cols);
             b.iter_mut().zip(&x).for_each(|(o, v)| *o += v);
         } else {
             b.copy_from_slice(&x);

@@ -7,12 +7,14 @@
 //! `d_i(z) = sign_i (value_i - bound_i) > 0` per inequality (rows `rows` of `g`, then bounded
 //! variables `xb`), slacks `s` and multipliers `beta` per inequality, `mu` the barrier.
 
+mod point;
+
 use crate::kkt::{Assembly, StageKkt};
+use point::{inf_norm, Exact, Point};
+use std::time::Instant;
 
 const TAU: f64 = 0.999; // fraction to the boundary a step may use
 const KAPPA: f64 = 1e10; // how far beta may stray from mu / s
-const STALL: f64 = 1e-5; // smallest rounding level of |r|_inf at which Newton may stop
-const NOISE_MAX: f64 = 1e-2; // largest rounding level looked for
 // Inertia correction (IPOPT's rule and constants): the first shift of the Hessian's diagonal,
 // the factors that raise it (the first time, then later) and lower it from one step to the
 // next, its floor and its ceiling.
@@ -86,33 +88,6 @@ pub struct Solution {
     pub d: Vec<f64>,
 }
 
-/// The smooth part of `P_j` at one `z`.
-#[derive(Clone)]
-struct Point {
-    z: Vec<f64>,
-    jnz: Vec<f64>,
-    d: Vec<f64>,
-    h_eq: Vec<f64>,
-    grad0: Vec<f64>,
-    f0: f64,
-}
-
-/// The exact residual of `P_j` (barrier multipliers `eps1 / d`).
-struct Exact {
-    inf: f64,
-    norm: f64,
-    noise: f64,
-    on_g: Vec<f64>,
-}
-
-fn norm2(v: impl Iterator<Item = f64>) -> f64 {
-    v.map(|x| x * x).sum::<f64>().sqrt()
-}
-
-fn inf_norm(v: &[f64]) -> f64 {
-    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
-}
-
 /// Largest step in (0, 1] along `change` keeping each positive `value` above `1 - TAU` of itself.
 fn step_to_boundary(value: &[f64], change: &[f64]) -> f64 {
     let m = value.iter().zip(change).filter(|(_, &c)| c < 0.0).map(|(v, c)| v / -c).fold(f64::INFINITY, f64::min);
@@ -130,7 +105,23 @@ pub struct Newton<O: Oracle> {
     data: Vec<f64>,
     /// The last inertia correction of this solve (0: none was needed).
     delta: f64,
-    corrections: usize,
+    work: Work,
+}
+
+/// What the solves since the structure was made cost: Newton steps (those of failed solves
+/// included), evaluations of the Hessian and of the Jacobian (one per line-search trial, with
+/// `f` and its gradient), inertia corrections (factorisations with a shifted Hessian), and the
+/// seconds spent in those evaluations, in the KKT factorisations and solves, and in all.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Work {
+    pub steps: usize,
+    pub hessians: usize,
+    pub jacobians: usize,
+    pub corrections: usize,
+    pub hessian_s: f64,
+    pub jacobian_s: f64,
+    pub kkt_s: f64,
+    pub seconds: f64,
 }
 
 impl<O: Oracle> Newton<O> {
@@ -150,166 +141,11 @@ impl<O: Oracle> Newton<O> {
         assembly.check(n_h, n_j, m)?;
         let nnz = kkt.nnz();
         Ok(Newton { st, oracle, assembly, kkt, ng, hnz: vec![0.0; n_h], data: vec![0.0; nnz], delta: 0.0,
-                    corrections: 0 })
+                    work: Work::default() })
     }
 
     fn n_in(&self) -> usize {
         self.st.rows.len()
-    }
-
-    /// `J' w`.
-    fn jt(&self, jnz: &[f64], w: &[f64]) -> Vec<f64> {
-        let mut out = vec![0.0; self.st.nz];
-        for ((&r, &c), &v) in self.st.jrow.iter().zip(&self.st.jcol).zip(jnz) {
-            out[c] += v * w[r];
-        }
-        out
-    }
-
-    fn evaluate(&mut self, z: &[f64], p: &[f64], zc: &[f64]) -> Result<Option<Point>, Failure> {
-        let st = &self.st;
-        let (mut g, mut jnz, mut grad0) = (vec![0.0; self.ng], vec![0.0; st.jrow.len()], vec![0.0; st.nz]);
-        self.oracle.jac_g(z, p, &mut g, &mut jnz).map_err(Failure::Error)?;
-        self.oracle.grad_f(z, p, &mut grad0).map_err(Failure::Error)?;
-        let f = self.oracle.f(z, p).map_err(Failure::Error)?;
-        let d = self.distances_at(z, &g);
-        let st = &self.st;
-        let mut sq = 0.0;
-        for ((o, &zi), &ci) in grad0.iter_mut().zip(z).zip(zc) {
-            *o += st.eps2 * (zi - ci);
-            sq += (zi - ci) * (zi - ci);
-        }
-        let h_eq: Vec<f64> = st.eq.iter().zip(&st.eq_rhs).map(|(&r, b)| g[r] - b).collect();
-        let f0 = f + st.eps2 / 2.0 * sq;
-        let finite = jnz.iter().chain(&d).chain(&grad0).chain(&h_eq).all(|v| v.is_finite()) && f0.is_finite();
-        Ok(finite.then(|| Point { z: z.to_vec(), jnz, d, h_eq, grad0, f0 }))
-    }
-
-    fn distances_at(&self, z: &[f64], g: &[f64]) -> Vec<f64> {
-        let st = &self.st;
-        let values = st.rows.iter().map(|&r| g[r]).chain(st.xb.iter().map(|&v| z[v]));
-        values.zip(st.sign.iter().zip(&st.bound)).map(|(v, (s, b))| s * (v - b)).collect()
-    }
-
-    /// `z` moved strictly inside, evaluated (`admpcc.interior.InteriorPoint._newton`). Without
-    /// `beta`: each inequality closer than `floor` goes to that distance; with the barrier
-    /// multipliers `beta` of the `P_j` solution `z` came from, each one closer than half its
-    /// distance there (`eps1 / beta`, at most `restore`) goes back to it. Variables by
-    /// clipping, rows of `g` by raising their slack (parameter changes move the rows, not the
-    /// slacks).
-    fn inside(&mut self, z: &[f64], p: &[f64], zc: &[f64], beta: Option<&[f64]>) -> Result<Point, Failure> {
-        let (st, n_in) = (&self.st, self.st.rows.len());
-        let target: Vec<f64> = match beta {
-            None => st.floor.clone(),
-            Some(b) => b.iter().zip(st.floor.iter().zip(&st.restore)).map(|(b, (f, r))| (st.eps1 / b).max(*f).min(*r)).collect(),
-        };
-        let near = |k: usize| if beta.is_some() { 0.5 * target[k] } else { target[k] };
-        let mut z = z.to_vec();
-        for (j, &v) in st.xb.iter().enumerate() {
-            let k = n_in + j;
-            if st.sign[k] * (z[v] - st.bound[k]) < near(k) {
-                z[v] = st.bound[k] + st.sign[k] * target[k];
-            }
-        }
-        let not_finite = || Failure::Newton("the functions are not finite at the start".into());
-        let pt = self.evaluate(&z, p, zc)?.ok_or_else(not_finite)?;
-        let st = &self.st;
-        let mut raise = vec![0.0f64; st.nz];
-        let mut raised = false;
-        for k in (0..n_in).filter(|&k| pt.d[k] < near(k)) {
-            let a = st.slack[k];
-            let coef = if a >= 0 { st.sign[k] * pt.jnz[a as usize] } else { 0.0 }; // d's change per unit of slack
-            if !(coef > 0.0) {
-                return Err(Failure::Newton(format!("no interior start: row {} of g has no slack", st.rows[k])));
-            }
-            let v = st.jcol[a as usize];
-            raise[v] = raise[v].max((target[k] - pt.d[k]) / coef);
-            raised = true;
-        }
-        if !raised {
-            return Ok(pt);
-        }
-        z.iter_mut().zip(&raise).for_each(|(z, r)| *z += r);
-        self.evaluate(&z, p, zc)?.ok_or_else(not_finite)
-    }
-
-    /// The multipliers on the rows of `g`: `lam` on the equality rows, `-sign beta` on the others.
-    fn on_g(&self, lam: &[f64], beta: &[f64]) -> Vec<f64> {
-        let mut on_g = vec![0.0; self.ng];
-        for (k, &r) in self.st.rows.iter().enumerate() {
-            on_g[r] -= self.st.sign[k] * beta[k];
-        }
-        for (&r, &l) in self.st.eq.iter().zip(lam) {
-            on_g[r] = l;
-        }
-        on_g
-    }
-
-    /// `grad_z (f + eps2/2 |z - zc|^2 + lam' h_eq - beta' d)` and the multipliers on `g`.
-    fn stationarity(&self, pt: &Point, lam: &[f64], beta: &[f64]) -> (Vec<f64>, Vec<f64>) {
-        let on_g = self.on_g(lam, beta);
-        let mut out = self.jt(&pt.jnz, &on_g);
-        let n_in = self.n_in();
-        for (o, g) in out.iter_mut().zip(&pt.grad0) {
-            *o += g;
-        }
-        for (k, &v) in self.st.xb.iter().enumerate() {
-            out[v] -= self.st.sign[n_in + k] * beta[n_in + k];
-        }
-        (out, on_g)
-    }
-
-    /// `sum_i v_i grad d_i` for Jacobian nonzeros `jnz` (their absolute values for `noise`).
-    fn grad_d(&self, jnz: &[f64], v: &[f64], signed: bool) -> Vec<f64> {
-        let n_in = self.n_in();
-        let sv: Vec<f64> = v.iter().zip(&self.st.sign).map(|(x, s)| if signed { s * x } else { *x }).collect();
-        let mut w = vec![0.0; self.ng];
-        for (k, &r) in self.st.rows.iter().enumerate() {
-            w[r] += sv[k];
-        }
-        let mut out = self.jt(jnz, &w);
-        for (k, &var) in self.st.xb.iter().enumerate() {
-            out[var] += sv[n_in + k];
-        }
-        out
-    }
-
-    /// The change of the distances along `dz`, linearised.
-    fn distance_change(&self, pt: &Point, dz: &[f64]) -> Vec<f64> {
-        let mut jdz = vec![0.0; self.ng];
-        for ((&r, &c), &v) in self.st.jrow.iter().zip(&self.st.jcol).zip(&pt.jnz) {
-            jdz[r] += v * dz[c];
-        }
-        let values = self.st.rows.iter().map(|&r| jdz[r]).chain(self.st.xb.iter().map(|&v| dz[v]));
-        values.zip(&self.st.sign).map(|(v, s)| s * v).collect()
-    }
-
-    fn exact(&self, pt: &Point, lam: &[f64]) -> Option<Exact> {
-        if !pt.d.iter().all(|&d| d > 0.0) {
-            return None;
-        }
-        let eps1 = self.st.eps1;
-        let beta: Vec<f64> = pt.d.iter().map(|d| eps1 / d).collect();
-        let (grad, on_g) = self.stationarity(pt, lam, &beta);
-        let inf = inf_norm(&grad).max(inf_norm(&pt.h_eq));
-        let norm = norm2(grad.iter().chain(&pt.h_eq).copied());
-        let mut noise = STALL;
-        if STALL < inf && inf <= NOISE_MAX {
-            // Rounding of the barrier terms: d is known to eps_mach (|g| + |b|) (admpcc.interior).
-            let spread: Vec<f64> = pt.d.iter().zip(self.st.sign.iter().zip(&self.st.bound))
-                .map(|(&d, (&s, &b))| 100.0 * 2.2e-16 * eps1 * ((s * d + b).abs() + b.abs()) / (d * d)).collect();
-            let abs_j: Vec<f64> = pt.jnz.iter().map(|v| v.abs()).collect();
-            noise = noise.max(inf_norm(&self.grad_d(&abs_j, &spread, false)));
-        }
-        Some(Exact { inf, norm, noise, on_g })
-    }
-
-    /// Norm of the interior-point residual: stationarity, `h_eq`, `d - s`, `beta - mu / s`.
-    fn ip_norm(&self, pt: &Point, lam: &[f64], s: &[f64], beta: &[f64], mu: f64) -> f64 {
-        let (r_z, _) = self.stationarity(pt, lam, beta);
-        let gap = pt.d.iter().zip(s).map(|(d, s)| d - s);
-        let comp = beta.iter().zip(s).map(|(b, s)| b - mu / s);
-        norm2(r_z.into_iter().chain(pt.h_eq.iter().copied()).chain(gap).chain(comp))
     }
 
     fn check_sizes(&self, z: &[f64], lam: &[f64], zc: &[f64]) -> Result<(), Failure> {
@@ -325,6 +161,15 @@ impl<O: Oracle> Newton<O> {
     /// of a barrier continuation.
     #[allow(clippy::too_many_arguments)]
     pub fn solve(&mut self, z: &[f64], lam: &[f64], p: &[f64], zc: &[f64], tol: f64, max_iter: usize,
+                 beta: Option<&[f64]>, dual: Option<&[f64]>, mu0: Option<f64>) -> Result<Solution, Failure> {
+        let t0 = Instant::now();
+        let out = self.iterate(z, lam, p, zc, tol, max_iter, beta, dual, mu0);
+        self.work.seconds += t0.elapsed().as_secs_f64();
+        out
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn iterate(&mut self, z: &[f64], lam: &[f64], p: &[f64], zc: &[f64], tol: f64, max_iter: usize,
                  beta: Option<&[f64]>, dual: Option<&[f64]>, mu0: Option<f64>) -> Result<Solution, Failure> {
         self.check_sizes(z, lam, zc)?;
         let m = self.st.sign.len();
@@ -382,14 +227,19 @@ impl<O: Oracle> Newton<O> {
             let primal: Vec<f64> = s.iter().map(|s| mu / s).collect();
             let on_g = self.on_g(&lam, &primal);
             if mu == eps1 || it % CONTINUATION_HESSIAN_EVERY == 0 {
+                self.work.hessians += 1;
+                let t0 = Instant::now();
                 self.oracle.hess_l(&pt.z, p, &on_g, &mut self.hnz).map_err(Failure::Error)?;
+                self.work.hessian_s += t0.elapsed().as_secs_f64();
             }
             self.assembly.assemble(&self.hnz, &pt.jnz, &sigma, &mut self.data);
             let v: Vec<f64> = (0..m).map(|i| beta[i] - primal[i] + sigma[i] * r_c[i]).collect();
             let gd = self.grad_d(&pt.jnz, &v, true);
             let mut dw: Vec<f64> = r_z.iter().zip(&gd).map(|(a, b)| -(a + b)).chain(pt.h_eq.iter().map(|h| -h)).collect();
+            let t0 = Instant::now();
             self.factor_with_inertia()?;
             self.kkt.solve(&mut dw, 1, false).map_err(Failure::Error)?;
+            self.work.kkt_s += t0.elapsed().as_secs_f64();
             if !dw.iter().all(|v| v.is_finite()) {
                 return Err(Failure::Singular("KKT matrix is singular: non-finite Newton step".into()));
             }
@@ -421,6 +271,7 @@ impl<O: Oracle> Newton<O> {
                 }
             }
             it += 1;
+            self.work.steps += 1;
         }
         let inf = ex.map_or(f64::NAN, |e| e.inf);
         Err(Failure::Newton(format!("no convergence in {it} iterations, |r|_inf {inf:.2e}")))
@@ -442,7 +293,7 @@ impl<O: Oracle> Newton<O> {
                 self.data[k] += delta - applied;
             }
             applied = delta;
-            self.corrections += 1;
+            self.work.corrections += 1;
             last = self.kkt.factor(&self.data);
             if last.is_ok() && self.kkt.positive() {
                 self.delta = delta;
@@ -456,9 +307,9 @@ impl<O: Oracle> Newton<O> {
         }
     }
 
-    /// Inertia corrections (factorisations with a shifted Hessian) since the structure was made.
-    pub fn corrections(&self) -> usize {
-        self.corrections
+    /// What the solves since the structure was made cost.
+    pub fn work(&self) -> Work {
+        self.work
     }
 
     fn finish(&self, pt: Point, lam: Vec<f64>, ex: Exact, iterations: usize) -> Solution {
