@@ -36,8 +36,6 @@ where active rows ``1e-9`` from their bounds leave ``r`` known only to ``1e-5``-
 
 from __future__ import annotations
 
-import numpy as np
-
 from . import _sim
 
 PUSH = 1e-9  # relative distance to a bound under which a start is moved inside

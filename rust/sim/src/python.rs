@@ -726,7 +726,7 @@ impl KKT {
         }).map_err(SingularKKT::new_err)?;
         let arr = b.into_pyarray(py);
         Ok(if rhs.ndim() == 1 { arr.into_any() } else { arr.reshape([dim, cols])?.into_any() })
-        }
+    }
 
     /// Remark 1's condition estimate (last column) and relative residual of `K x = rhs` for the
     /// last factorised `K`; `rhs` and `x` of shape (dim, k).
@@ -738,7 +738,7 @@ impl KKT {
         };
         let (rv, xv) = (values(&rhs), values(&x));
         self.stages.check(&rv, &xv, cols).map_err(err)
-}
+    }
 }
 
 /// Newton's method on `P_j` (`interior`) over the MPCC's compiled `library`. `structure`: nz,

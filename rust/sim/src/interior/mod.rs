@@ -170,7 +170,7 @@ impl<O: Oracle> Newton<O> {
 
     #[allow(clippy::too_many_arguments)]
     fn iterate(&mut self, z: &[f64], lam: &[f64], p: &[f64], zc: &[f64], tol: f64, max_iter: usize,
-                 beta: Option<&[f64]>, dual: Option<&[f64]>, mu0: Option<f64>) -> Result<Solution, Failure> {
+               beta: Option<&[f64]>, dual: Option<&[f64]>, mu0: Option<f64>) -> Result<Solution, Failure> {
         self.check_sizes(z, lam, zc)?;
         let m = self.st.sign.len();
         if beta.is_some_and(|b| b.len() != m) || dual.is_some_and(|b| b.len() != m) {

@@ -80,7 +80,7 @@ impl<O: Oracle> Newton<O> {
     /// clipping, rows of `g` by raising their slack (parameter changes move the rows, not the
     /// slacks).
     pub(super) fn inside(&mut self, z: &[f64], p: &[f64], zc: &[f64], beta: Option<&[f64]>) -> Result<Point, Failure> {
-        let (st, n_in) = (&self.st, self.st.rows.len());
+        let (st, n_in) = (&self.st, self.n_in());
         let target: Vec<f64> = match beta {
             None => st.floor.clone(),
             Some(b) => b.iter().zip(st.floor.iter().zip(&st.restore)).map(|(b, (f, r))| (st.eps1 / b).max(*f).min(*r)).collect(),
