@@ -129,3 +129,30 @@ def test_stagewise_kkt_solve_matches_a_dense_solve(ref, state):
     assert 1 < got[0] < 1e10 and got[1] < 1e-12
     with pytest.raises(ValueError, match="must both have shape"):
         kkt.rust.check(rhs, riccati[:, :2])
+
+
+def test_shifted_solution_starts_the_next_period(ref, state):
+    """``shifted`` maps like to like (stage i takes stage i + 1), and ``P_j`` one period later,
+    centred at that start, converges from it to the policy the MPCC's solution gives there."""
+    smoothed, centre, lam, dual = _smoothed_at(ref, state)
+    x, theta = state
+    sol = smoothed.solve(x, theta, Q, ETA, centre, lam=lam, dual=dual, sensitivities=False)
+    w = smoothed.shifted(sol)
+    off = smoothed.layout["stages"]["offsets"]
+    assert np.array_equal(w["start"][: off[-3]], sol.z[off[1]: off[-2]])
+    moved = smoothed._shift_in != np.arange(smoothed._shift_in.size)
+    assert moved.mean() > 0.8
+    assert np.array_equal(smoothed._bound[smoothed._shift_in], smoothed._bound)
+    assert np.array_equal(smoothed._sign[smoothed._shift_in], smoothed._sign)
+    assert np.allclose(w["beta"][moved], sol.beta[smoothed._shift_in[moved]])
+
+    x1, theta1 = sol.z[off[1]: off[1] + 7], float(sol.z[off[1] + 7])
+    nxt = smoothed.solve(x1, theta1, Q, ETA, w["start"], lam=w["lam"], beta=w["beta"],
+                         sensitivities=False, fallback=False)
+    assert not nxt.continued and nxt.iterations <= 12
+    centre1, mult1 = _centre(smoothed.mpcc, x1, theta1)
+    lam1, dual1 = smoothed.multipliers(*mult1)
+    ref_sol = smoothed.solve(x1, theta1, Q, ETA, centre1, lam=lam1, dual=dual1, sensitivities=False)
+    lay = smoothed.layout
+    rows = np.append(lay["x_u0"], lay["x_v0"])
+    assert np.allclose(nxt.z[rows], ref_sol.z[rows], atol=[2e-3, 2e-2, 2e-2])

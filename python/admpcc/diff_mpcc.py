@@ -20,14 +20,20 @@ Gradient (SPEC §5: the total derivative). With ``X_q = dx̄/dq`` (7 x 3), ``Θ_
 
 ``truncated=True`` is the paper's eq. 7 for comparison: ``dū/dq = ∂π/∂q`` only.
 
-Proximal centres: the first rollout solves the MPCC at every stage and takes its solution (and
-multipliers, for the start) as ``z_prev``; a later rollout takes the ``P_j`` solutions of the
+Proximal centres: the first rollout centres ``P_j`` at ``z^(0)``, a solution of the smoothed
+MPCC: at stage 0 the MPCC's solution (FATROP, from a coasting start; its multipliers start
+``P_j``), at every later stage the solution of ``P_j`` centred at its own start, the previous
+stage's ``P_j`` solution one period on (:meth:`SmoothedMPCC.shifted`, the MPC warm start), and
+``P_j`` centred at ``z^(0)`` is the stage's policy (where a solve fails, the MPCC's solution is the
+centre). Without the MPCC's solves (FATROP, about 11 iterations of 0.45 ms per stage) the first
+rollout took 0.51 s against 0.78 s at theta 323.8 m of ``admpcc bench label``, with the same ``l``
+to 3 in 6e5 at the end of Algorithm 1. A later rollout takes the ``P_j`` solutions of the
 last accepted one, stage by stage, and starts from their first-order prediction
 ``z + shift + dz/dp Δp`` (``shift``: the change from re-centring ``P_j`` at its own solution,
 :class:`admpcc.sensitivity.PjSolution`; ``Δp``: the change of ``q, x̄_i, θ̄_i``). In
 Algorithm 1 (``recentre``) a stage where that fails (``RECENTRE_AFTER`` Newton iterations,
-then the barrier continuation), and every later stage of the rollout, is centred at the MPCC's
-solution as in a first rollout (the MPCC warm-started along the loop): without this the
+then the barrier continuation), and every later stage of the rollout, is centred as in a
+first rollout: without this the
 rollout was lost (fallbacks of 0.3-0.9 s, then a failed solve, on most candidates);
 going back to the old centres at the next stage failed 3 times as often (runs of hard stages)
 and cost a third more. The gradient stays exact: each stage's centre is held fixed either
@@ -150,10 +156,10 @@ class DiffMPCC:
         """The closed loop from ``(x0, theta0)`` over ``H`` steps at weights ``q``.
 
         ``centres``: the ``P_j`` solutions of the previous rollout per stage (the proximal
-        centres, held fixed); ``None`` solves the MPCC at each stage for them. ``predict``: the
-        ``Rollout`` that produced ``centres``, for the first-order warm start. ``tol``: Newton's
-        tolerance on ``|r|_inf``. ``recentre``: from the first stage where ``P_j`` with the
-        given centre fails, the MPCC's solutions are the centres (module docstring); else
+        centres, held fixed); ``None`` centres each stage at ``z^(0)`` (module docstring).
+        ``predict``: the ``Rollout`` that produced ``centres``, for the first-order warm start.
+        ``tol``: Newton's tolerance on ``|r|_inf``. ``recentre``: from the first stage where
+        ``P_j`` with the given centre fails, the stages are centred as in a first rollout; else
         that failure raises ``NewtonFailure`` (``P_j`` unsolved, fallback included), as may
         ``SingularKKT``. Without ``gradient``, :meth:`differentiate` adds it later.
         """
@@ -161,8 +167,6 @@ class DiffMPCC:
         x, theta = np.array(x0, dtype=float), float(theta0)
         out = Rollout(q=q, loss=0.0, grad=None, solutions=[], x=np.zeros((H + 1, 7)),
                       theta=np.zeros(H + 1))
-        if centres is None:
-            self.mpcc.reset(x, theta)
         for i in range(H):
             out.x[i], out.theta[i] = x, theta
             t0 = time.perf_counter()
@@ -175,7 +179,8 @@ class DiffMPCC:
                     if not recentre:
                         raise
                     centres, out.recentred = None, i
-                    self.mpcc.reset(x, theta)
+            if sol is None and out.solutions and centres is None:
+                sol = self._self_centred(x, theta, q, eta, out.solutions[-1], tol)
             if sol is None:
                 sol = self._mpcc_centred(x, theta, q, eta, tol)
             t1 = time.perf_counter()
@@ -226,9 +231,25 @@ class DiffMPCC:
         return self.smoothed.solve(x, theta, q, eta, centre.z, tol=tol, sensitivities=False,
                                    continuation=continuation, **start, **limits)
 
+    def _self_centred(self, x, theta, q, eta, last, tol):
+        """``P_j`` at one stage of a first (or re-centred) rollout from ``last``, the previous
+        stage's solution, one period on (:meth:`SmoothedMPCC.shifted`): ``P_j`` centred at that
+        start gives the centre ``z^(0)``, a solution of the smoothed MPCC, and ``P_j`` centred
+        there is the stage's policy (module docstring); ``None`` where either fails."""
+        w = self.smoothed.shifted(last)
+        try:
+            centre = self.smoothed.solve(x, theta, q, eta, w["start"], lam=w["lam"], beta=w["beta"],
+                                         tol=tol, sensitivities=False, max_iter=RECENTRE_AFTER,
+                                         fallback=False)
+            return self.smoothed.solve(x, theta, q, eta, centre.z, lam=centre.lam, beta=centre.beta,
+                                       tol=tol, sensitivities=False, fallback=False)
+        except NewtonFailure:
+            return None
+
     def _mpcc_centred(self, x, theta, q, eta, tol):
-        """``P_j`` at one stage with the MPCC's solution (warm-started along the loop) as proximal
+        """``P_j`` at one stage with the MPCC's solution (from a coasting start) as proximal
         centre, from it and its multipliers."""
+        self.mpcc.reset(x, theta)
         self.mpcc.solve(x, theta, q, eta)
         mult = self.mpcc.plan_multipliers()
         start = {} if mult is None else dict(zip(("lam", "dual"), self.smoothed.multipliers(*mult)))
@@ -238,7 +259,7 @@ class DiffMPCC:
     def loss_and_grad(self, x0, theta0: float, eta, q, H: int = H_DEFAULT, truncated: bool = False,
                       z_prev=None):
         """``(l(q), dl/dq)``; ``z_prev``: proximal centres per stage (``PjSolution`` list, e.g.
-        ``Rollout.solutions``), held fixed; ``None`` uses the MPCC's solutions."""
+        ``Rollout.solutions``), held fixed; ``None``: those of a first rollout."""
         r = self.rollout(x0, theta0, eta, q, H, centres=z_prev, truncated=truncated)
         return r.loss, r.grad
 

@@ -252,8 +252,8 @@ class MPCC:
         stage's progress (``x_theta``) and the stage-0 state (``x_state0``), and into ``p`` of
         ``x0``, ``theta0``, ``q`` and ``eta`` (``p_x0`` ...); ``stages``: the stage structure
         (the first variable of each stage and the end, the stage state's size ``NZ``, the rows
-        of ``g`` of each stage's dynamics, component by component, and of the stage-0 rows
-        that fix ``x_0, theta_0``).
+        of ``g`` of each stage's dynamics, component by component, of the stage-0 rows
+        that fix ``x_0, theta_0``, and the first row of each stage and the end).
         """
         n, k = self.config.T_h, NZ + NW
         rows = self._row_offsets
@@ -263,7 +263,7 @@ class MPCC:
                   "p_eta": np.arange(NX + 4, NX + 11),
                   "stages": {"offsets": np.append(np.arange(n + 1) * k, n * k + NZ + NEND), "nx": NZ,
                              "dynamics": (rows[:n, None] + np.arange(NZ)).ravel(),
-                             "initial": rows[0] + NZ + np.arange(NZ)}}
+                             "initial": rows[0] + NZ + np.arange(NZ), "rows": rows}}
         functions = {k: self._solver.get_function(k)
                      for k in ("nlp_f", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")}
         return {**self._nlp, **functions, "lbx": self._lbx, "ubx": self._ubx, "lbg": self._lbg,

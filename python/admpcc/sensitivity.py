@@ -126,6 +126,7 @@ class SmoothedMPCC(InteriorPoint):
                              self._xb, eps2, self.layout["stages"])
         self.ng = jac_sp.size1()
         self._slacks(jac_sp, lbx, ubx)
+        self._shift_maps()
         self._build_newton(nlp["library"])
         self._build_symbolic(nlp, (lbg, ubg, lbx, ubx))
 
@@ -141,6 +142,42 @@ class SmoothedMPCC(InteriorPoint):
         slack_like = np.isfinite(lbx[self._jcol]) & ~np.isfinite(ubx[self._jcol]) & free[self._jcol]
         self._slack = np.array([next(iter(np.flatnonzero((jrow == row) & slack_like)), -1)
                                 for row in self._rows], dtype=int)
+
+    def _shift_maps(self) -> None:
+        """For :meth:`shifted`: the index, one period earlier, of every variable, equality
+        multiplier and inequality whose stage ``i`` takes stage ``i + 1``'s value where that slot
+        means the same (the stage state always, inputs and path rows between two middle stages,
+        the dynamics rows); the others keep their own."""
+        st = self.layout["stages"]
+        off, rows, nx = st["offsets"], st["rows"], st["nx"]
+        n = off.size - 2  # stages 0..n, n the terminal one
+        var = np.arange(self.nz)
+        for i in range(n):
+            width = nx if i == n - 1 else off[i + 1] - off[i]
+            var[off[i]:off[i] + width] = off[i + 1] + np.arange(width)
+        row = np.arange(self.ng)
+        for i in range(n - 1):
+            r = np.setdiff1d(np.arange(rows[i], rows[i + 1]), st["initial"])
+            row[r] = rows[i + 1] + r - rows[i]
+        n_in = self._rows.size
+        keys = [("g", r, sg) for r, sg in zip(self._rows, self._sign[:n_in])]
+        keys += [("z", v, sg) for v, sg in zip(self._xb, self._sign[n_in:])]
+        where = {k: i for i, k in enumerate(keys)}
+        self._shift_z = var
+        self._shift_in = np.array([where.get((kind, (row if kind == "g" else var)[j], sg), k)
+                                   for k, (kind, j, sg) in enumerate(keys)])
+        eq = {r: i for i, r in enumerate(self._eq)}
+        self._shift_eq = np.array([eq.get(row[r], i) for i, r in enumerate(self._eq)])
+        self._terminal = (off[n] + np.arange(nx), off[n - 1] + np.arange(nx))
+
+    def shifted(self, sol: "PjSolution") -> dict:
+        """``sol`` one control period later, as :meth:`solve`'s ``start``, ``lam`` and ``beta``:
+        stage ``i`` takes stage ``i + 1``'s variables and multipliers, the last stage state is
+        extrapolated linearly, the rest keeps its values (:meth:`_shift_maps`)."""
+        z = sol.z[self._shift_z]
+        last, before = self._terminal
+        z[last] = 2 * sol.z[last] - sol.z[before]
+        return {"start": z, "lam": sol.lam[self._shift_eq], "beta": sol.beta[self._shift_in]}
 
     def _build_symbolic(self, nlp: dict, bounds) -> None:
         """``dr/dp`` of ``P_j`` in CasADi SX, for every parameter but ``eta`` (held fixed, it enters
