@@ -154,6 +154,7 @@ class MPCC:
                        else getattr(self.params, k, v) for k, v in spec.items()}
         self._model = build_model(self.params, config.dt, config.M)
         self._speed_profiles: dict[tuple[float, float], np.ndarray] = {}
+        self._stage_starts = np.arange(config.T_h + 1) * (NZ + NW)  # in the packed variables
         self._build()
         self.failures = 0
         self._plan: _Plan | None = None
@@ -282,17 +283,18 @@ class MPCC:
     def parameters(self, x0, theta0: float, q, eta, guess: np.ndarray) -> np.ndarray:
         """The parameter vector ``p`` that ``solve`` uses for ``x0, theta0, q, eta`` and the warm
         start ``guess`` (packed NLP variables, its progress taken relative to its stage 0)."""
-        plan = self._unpack(np.asarray(guess, dtype=float))
-        thbar = plan.z[:, NX] + (theta0 - plan.z[0, NX])
+        guess = np.asarray(guess, dtype=float)
+        stage = self._stage_starts  # first variable of each stage state (X, Y, ..., theta)
+        thbar = guess[stage + NX] + (theta0 - guess[NX])
         # Linearise at the centre-line points nearest to the warm-start positions: the
         # warm-start theta itself runs ahead of the car by the lag error, which at the end of the
         # horizon is about q_v / (2 q_l dt) = 2.5 m with the default weights.
-        thbar[1:] = self.ref.refine(plan.z[1:, 0], plan.z[1:, 1], thbar[1:])
+        thbar[1:] = self.ref.refine(guess[stage[1:]], guess[stage[1:] + 1], thbar[1:])
         xc, yc, cphi, sphi, wl, wr = self.ref.evaluate(thbar)
         vlim = self._terminal_speed_limit(thbar[-1], eta)
-        ref = np.vstack([xc, yc, cphi, sphi, thbar, wl, wr])
+        ref = np.column_stack([xc, yc, cphi, sphi, thbar, wl, wr])
         return np.concatenate([np.asarray(x0, dtype=float), [theta0], np.asarray(q, dtype=float),
-                               np.asarray(eta, dtype=float), self._weights, [vlim], ref.T.ravel()])
+                               np.asarray(eta, dtype=float), self._weights, [vlim], ref.ravel()])
 
     # -- solve --------------------------------------------------------------------------------
     def solve(self, x0, theta0: float, q=None, eta=None) -> MPCCResult:

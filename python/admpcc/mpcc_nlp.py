@@ -35,7 +35,21 @@ NEND = 3  # stage T_h's input: edge, speed and tyre slacks
 NREF = 7  # per-stage reference: xc, yc, cos Phi, sin Phi, theta_bar, w_left, w_right
 NPC = NX + 1 + 3 + 8 + 1  # stage parameters shared by all stages but eta: x0, theta0, q, weights, v_lim
 _KINDS = ("first", "middle", "last")
-_CFLAGS = ("-O1",)  # -O3 doubles the compile time for 3 % less solve time
+# -O2 with the host's instructions (vector units, FMA): at theta 323.8 m of `admpcc bench label`
+# a Hessian took 93 us against 115 us with -O1 and a Jacobian 60 against 67 us, for 12 s of gcc
+# against 7 s (-O2 or -O3 alone gained 3 %). The cache key holds what "native" means here.
+_CFLAGS = ("-O2",)
+_NATIVE = "-march=native"
+
+
+def _native_target(cc: str) -> str | None:
+    """The compiler's resolved target options for ``-march=native`` (instruction sets, tuning),
+    or ``None`` where it has no such option."""
+    try:
+        return subprocess.run([cc, _NATIVE, "-Q", "--help=target"], capture_output=True, text=True,
+                              check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return None
 
 
 def _stage(kind: str, config, params, step):
@@ -195,15 +209,20 @@ def compiled_library(solver: ca.Function, replace: dict | None = None) -> str:
         gen.add(replace.get(name) or solver.get_function(name))
     xdg = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
     cache = Path(os.environ.get("ADMPCC_CACHE") or Path(xdg) / "admpcc") / "mpcc"
+    cc = os.environ.get("CC", "gcc")
+    target = _native_target(cc)
+    flags = [*_CFLAGS, _NATIVE] if target is not None else list(_CFLAGS)
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(gen.generate(tmp + os.sep))
-        digest = hashlib.sha256(src.read_bytes() + " ".join(_CFLAGS).encode()).hexdigest()
+        # A cache shared by machines of other CPUs (a cluster's home directory) must not hand
+        # them a library with instructions they lack.
+        key = src.read_bytes() + " ".join(flags).encode() + (target or "").encode()
+        digest = hashlib.sha256(key).hexdigest()
         lib = cache / f"mpcc_{digest[:20]}.so"
         if not lib.exists():
             cache.mkdir(parents=True, exist_ok=True)
             part = lib.with_suffix(f".{os.getpid()}.part")  # parallel builds must not collide
-            cc = os.environ.get("CC", "gcc")
-            subprocess.run([cc, *_CFLAGS, "-shared", "-fPIC", str(src), "-o", str(part)],
+            subprocess.run([cc, *flags, "-shared", "-fPIC", str(src), "-o", str(part)],
                            check=True, capture_output=True)
             os.replace(part, lib)
     return str(lib)
