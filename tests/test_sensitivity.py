@@ -7,6 +7,7 @@ from admpcc import Sim, SurfaceMap
 from admpcc.model import eta_from_mu
 from admpcc.mpcc import MPCC, MPCCConfig
 from admpcc.reference import ReferencePath
+from admpcc.kkt import Buffered
 from admpcc.sensitivity import SingularKKT, SmoothedMPCC
 
 ETA = eta_from_mu(1.2)
@@ -107,8 +108,11 @@ def test_smoothed_policy_is_close_to_the_mpcc(ref, state):
 def test_stagewise_kkt_solve_matches_a_dense_solve(ref, state):
     smoothed, centre, lam, dual = _smoothed_at(ref, state)
     x, theta = state
-    smoothed.solve(x, theta, Q, ETA, centre, lam=lam, dual=dual, tol=1e-10)  # K of the IFT
+    sol = smoothed.solve(x, theta, Q, ETA, centre, lam=lam, dual=dual, tol=1e-10)
+    *_, on_g, jnz, d = sol.problem  # K of the IFT, assembled here from the solver's Hessian
+    hess = Buffered(smoothed.mpcc.nlp()["nlp_hess_l"])(sol.z, sol.p, 1.0, on_g)[-1]
     kkt = smoothed.kkt
+    kkt.assemble(hess, jnz, smoothed.eps1 / d**2)
     rhs = np.random.default_rng(0).standard_normal((kkt.K.shape[0], 3))
     # The reference: LU of the symmetrically equilibrated K (raw condition number ~1e16).
     scale = 1 / np.sqrt(np.abs(kkt.K).max(axis=0).toarray().ravel())

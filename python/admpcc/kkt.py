@@ -115,9 +115,15 @@ class KKTMatrix:
     def check(self, rhs: np.ndarray, x: np.ndarray) -> float:
         """Remark 1: the condition estimate of ``K x = rhs`` (last column: ``probe``), or
         :class:`SingularKKT` when the solve cannot be trusted."""
+        return self.trust(x, *self.rust.check(rhs, x))
+
+    @staticmethod
+    def trust(x: np.ndarray, condition: float, err: float) -> float:
+        """``condition``, or :class:`SingularKKT` where the solve ``x`` of condition estimate
+        ``condition`` (of the equilibrated ``K``, for the random column) and relative residual
+        ``err`` cannot be trusted."""
         if not np.all(np.isfinite(x)):
             raise SingularKKT("KKT matrix is singular: non-finite solution")
-        condition, err = self.rust.check(rhs, x)  # of the equilibrated K, for the random column
         if not (condition < _COND_MAX and err < _RESIDUAL_MAX):
             raise SingularKKT(f"KKT matrix is ill-conditioned: condition estimate {condition:.1e}, "
                               f"relative residual {err:.1e}")

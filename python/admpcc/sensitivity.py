@@ -120,7 +120,6 @@ class SmoothedMPCC(InteriorPoint):
         self._bound = np.concatenate([ubg[self._up], lbg[self._lo], lbx[self._xl], ubx[self._xu]])
         self._scale = np.maximum(1.0, np.abs(self._bound))
         self.nz, self.neq, self.n_in = lbx.size, self._eq.size, self._rows.size
-        self._hess_l = Buffered(nlp["nlp_hess_l"])
         jac_sp, hess = nlp["nlp_jac_g"].sparsity_out(1), nlp["nlp_hess_l"]
         self.kkt = KKTMatrix(jac_sp, hess.sparsity_out(hess.n_out() - 1), self._eq, self._rows,
                              self._xb, eps2, self.layout["stages"])
@@ -192,6 +191,10 @@ class SmoothedMPCC(InteriorPoint):
         f_bar = f - self.eps1 * ca.sum1(ca.log(-h_in)) + self.eps2 / 2 * ca.sumsqr(z - zc)
         r = ca.vertcat(ca.gradient(f_bar + ca.dot(lam, h_eq), z), h_eq)
         self._p_cols = np.setdiff1d(np.arange(p.numel()), self.layout["p_eta"])
+        full = np.zeros((p.numel(), N_DIR))  # the columns of q and x0 in _tangent
+        full[self.layout["p_q"], np.arange(3)] = 1.0
+        full[self.layout["p_x0"], 3 + np.arange(7)] = 1.0
+        self._tangent_qx0 = full[self._p_cols]
         fn = ca.Function("kkt_p", [z, lam, p, zc], [ca.jacobian(r, p[self._p_cols.tolist()])])
         self._rp, self._rp_matrix = Buffered(fn), csc(fn.sparsity_out(0))
 
@@ -266,9 +269,8 @@ class SmoothedMPCC(InteriorPoint):
         moved = self.mpcc.parameters(x0, theta0, q, eta, z)[self._p_cols] - p[self._p_cols]
         shift = self._rp_matrix @ moved - np.concatenate([self.eps2 * (z - z_prev), np.zeros(self.neq)])
         rhs = np.column_stack([dr, shift, self.kkt.probe])
-        self.kkt.assemble(self._hess_l(z, p, 1.0, on_g)[-1], jnz, self.eps1 / d**2)
-        x = self.kkt.solve(rhs)
-        sol.condition = self.kkt.check(rhs, x)
+        x, condition, err = self._ip.sensitivities(z, p, on_g, jnz, d, rhs)
+        sol.condition = self.kkt.trust(x, condition, err)
         sol.dz, sol.dlam = -x[: self.nz, :N_DIR], -x[self.nz:, :N_DIR]
         sol.shift, sol.lam_shift = -x[: self.nz, N_DIR], -x[self.nz:, N_DIR]
         sol.sensitivity_s = time.perf_counter() - t1
@@ -280,9 +282,7 @@ class SmoothedMPCC(InteriorPoint):
         forward difference of ``MPCC.parameters`` itself (one implementation of the map). The
         map is smooth with the track's curvature (< 0.1 1/m), so the step ``1e-6`` m leaves
         errors near 1e-7 (rounding: 1e-16 * 1e3 m / 1e-6 m)."""
-        lay, h = self.layout, 1e-6
-        full = np.zeros((p.size, N_DIR))
-        full[lay["p_q"], np.arange(3)] = 1.0
-        full[lay["p_x0"], 3 + np.arange(7)] = 1.0
-        full[:, 10] = (self.mpcc.parameters(x0, theta0 + h, q, eta, z_prev) - p) / h
-        return full[self._p_cols]
+        h, cols = 1e-6, self._p_cols
+        out = self._tangent_qx0.copy()
+        out[:, 10] = (self.mpcc.parameters(x0, theta0 + h, q, eta, z_prev)[cols] - p[cols]) / h
+        return out

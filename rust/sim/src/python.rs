@@ -792,6 +792,28 @@ impl PjNewton {
         solution_dict(py, out.map_err(failure)?)
     }
 
+    /// `K^-1 rhs` at a solution of `solve` (its z, on_g, jnz and d, at parameters `p`), `rhs`
+    /// of shape (dim, k), and Remark 1's condition estimate (last column) and relative residual
+    /// (`interior::Newton::sensitivities`). Raises SingularKKT where `K` cannot be factorised.
+    #[allow(clippy::too_many_arguments)]
+    fn sensitivities<'py>(&mut self, py: Python<'py>, z: ArrayIn<'py>, p: ArrayIn<'py>, on_g: ArrayIn<'py>,
+                          jnz: ArrayIn<'py>, d: ArrayIn<'py>, rhs: ArrayIn<'py>) -> PyResult<(Bound<'py, PyAny>, f64, f64)> {
+        let [dim, cols] = match rhs.shape() {
+            [n, k] => [*n, *k],
+            s => return Err(err(format!("rhs must have shape (dim, k), got {s:?}"))),
+        };
+        let (z, p, on_g, jnz, d) = (values(&z), values(&p), values(&on_g), values(&jnz), values(&d));
+        let mut b = values(&rhs).into_owned();
+        let inner = &mut self.inner;
+        let (condition, residual) = py.detach(|| {
+            if dim != inner.dim() {
+                return Err(Failure::Error(format!("rhs must have {} rows, got {dim}", inner.dim())));
+            }
+            inner.sensitivities(&z, &p, &on_g, &jnz, &d, &mut b, cols)
+        }).map_err(failure)?;
+        Ok((b.into_pyarray(py).reshape([dim, cols])?.into_any(), condition, residual))
+    }
+
     /// What the solves so far cost (`interior::Work`): a dict of steps (Newton steps, failed
     /// solves included), hessians, jacobians (evaluations), corrections (inertia corrections),
     /// and the seconds hessian_s, jacobian_s, kkt_s (factorisations and solves) and seconds.

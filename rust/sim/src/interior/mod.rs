@@ -144,6 +144,11 @@ impl<O: Oracle> Newton<O> {
                     work: Work::default() })
     }
 
+    /// The dimension of `K`: variables and equality rows.
+    pub fn dim(&self) -> usize {
+        self.st.nz + self.st.eq.len()
+    }
+
     fn n_in(&self) -> usize {
         self.st.rows.len()
     }
@@ -305,6 +310,27 @@ impl<O: Oracle> Newton<O> {
                 return Err(Failure::Singular(format!("KKT matrix is singular: {why}")));
             }
         }
+    }
+
+    /// The implicit function theorem's solve at a solution (`z` with the multipliers `on_g` on
+    /// `g`, the Jacobian's nonzeros `jnz` and the distances `d` there): `K^-1 b` into `b` (`cols`
+    /// columns, row after row) with `K`'s exact barrier weights `eps1 / d^2`, and Remark 1's
+    /// numbers for it (`StageKkt::check`: the last column's condition estimate, the relative
+    /// residual). No inertia correction: `K` is the one the sensitivities are of.
+    #[allow(clippy::too_many_arguments)]
+    pub fn sensitivities(&mut self, z: &[f64], p: &[f64], on_g: &[f64], jnz: &[f64], d: &[f64], b: &mut [f64],
+                         cols: usize) -> Result<(f64, f64), Failure> {
+        if z.len() != self.st.nz || on_g.len() != self.ng || jnz.len() != self.st.jrow.len() || d.len() != self.st.sign.len() {
+            return Err(Failure::Error(format!("z, on_g, jnz and d need {}, {}, {} and {} values", self.st.nz, self.ng,
+                                              self.st.jrow.len(), self.st.sign.len())));
+        }
+        self.oracle.hess_l(z, p, on_g, &mut self.hnz).map_err(Failure::Error)?;
+        let sigma: Vec<f64> = d.iter().map(|d| self.st.eps1 / (d * d)).collect();
+        self.assembly.assemble(&self.hnz, jnz, &sigma, &mut self.data);
+        let rhs = b.to_vec();
+        self.kkt.factor(&self.data).map_err(|e| Failure::Singular(format!("KKT matrix is singular: {e}")))?;
+        self.kkt.solve(b, cols, true).map_err(Failure::Error)?;
+        self.kkt.check(&rhs, b, cols).map_err(Failure::Error)
     }
 
     /// What the solves since the structure was made cost.
