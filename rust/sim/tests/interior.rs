@@ -146,3 +146,28 @@ fn moves_the_start_inside() {
         _ => panic!("a row without a slack cannot be moved inside"),
     }
 }
+
+#[test]
+fn sensitivities_match_a_changed_centre() {
+    // With eps2 = 1 the proximal centre moves the solution: dr/dzc = -eps2 e_j in the rows of
+    // z, so dz/dzc_j = K^-1 (eps2 e_j) by the implicit function theorem.
+    let mut nt = newton(1.0, false);
+    let start = [1.0, 0.0, 1.0, 0.0, 1.0, 0.5];
+    let (tol, h, j) = (1e-12, 1e-6, 4);
+    let sol = nt.solve(&start, &[0.0; 3], &[], &start, tol, 40, None, None, None).unwrap();
+    let (dim, cols) = (nt.dim(), 2);
+    let mut b = vec![0.0; dim * cols];
+    b[j * cols] = 1.0;
+    b.iter_mut().skip(1).step_by(cols).enumerate().for_each(|(r, v)| *v = 1.0 + r as f64);
+    let (condition, residual) = nt.sensitivities(&sol.z, &[], &sol.on_g, &sol.jnz, &sol.d, &mut b, cols).unwrap();
+    assert!(condition > 1.0 && condition < 1e10 && residual < 1e-12, "{condition} {residual}");
+    let mut moved = start;
+    moved[j] += h;
+    let other = nt.solve(&sol.z, &sol.lam, &[], &moved, tol, 40, None, None, None).unwrap();
+    for v in 0..6 {
+        let fd = (other.z[v] - sol.z[v]) / h;
+        assert!((fd - b[v * cols]).abs() < 1e-5, "z_{v}: {fd} against {}", b[v * cols]);
+    }
+    assert!(b[j * cols].abs() > 0.1);
+    assert!(matches!(nt.sensitivities(&sol.z, &[], &sol.on_g, &sol.jnz, &sol.d[..1], &mut b, cols), Err(Failure::Error(_))));
+}
