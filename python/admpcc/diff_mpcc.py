@@ -26,8 +26,8 @@ MPCC: at stage 0 the MPCC's solution (FATROP, from a coasting start; its multipl
 stage's ``P_j`` solution one period on (:meth:`SmoothedMPCC.shifted`, the MPC warm start), and
 ``P_j`` centred at ``z^(0)`` is the stage's policy (where a solve fails, the MPCC's solution is the
 centre). Without the MPCC's solves (FATROP, about 11 iterations of 0.45 ms per stage) the first
-rollout took 0.51 s against 0.78 s at theta 323.8 m of ``admpcc bench label``, with the same ``l``
-to 3 in 6e5 at the end of Algorithm 1. A later rollout takes the ``P_j`` solutions of the
+rollout took 0.51 s against 0.78 s at theta 323.8 m of ``admpcc bench label``; the final ``l``
+of Algorithm 1 at its 4 states moved by at most 47 (-525655 against -525608 at theta 98.8 m). A later rollout takes the ``P_j`` solutions of the
 last accepted one, stage by stage, and starts from their first-order prediction
 ``z + shift + dz/dp Δp`` (``shift``: the change from re-centring ``P_j`` at its own solution,
 :class:`admpcc.sensitivity.PjSolution`; ``Δp``: the change of ``q, x̄_i, θ̄_i``). In
@@ -38,7 +38,8 @@ rollout was lost (fallbacks of 0.3-0.9 s, then a failed solve, on most candidate
 going back to the old centres at the next stage failed 3 times as often (runs of hard stages)
 and cost a third more. The gradient stays exact: each stage's centre is held fixed either
 way. Since the Newton iteration corrects the inertia of ``K`` (:mod:`admpcc.interior`), re-centring
-is rare: 1 of the 36 later rollouts at the 4 states of ``admpcc bench label``, against 16 before.
+is rare: 4 of the 36 later rollouts at the 4 states of ``admpcc bench label`` (all at theta
+98.8 m), against 16 before.
 The finite-difference checks do not re-centre, so that ``l(q)`` is one smooth function.
 Hard stages come in runs: once a stage needed the barrier continuation, every later stage of
 the rollout starts with it instead of first spending ``RECENTRE_AFTER`` iterations at ``eps1``
