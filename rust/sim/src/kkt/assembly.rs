@@ -46,13 +46,15 @@ impl Assembly {
         for (&v, &s) in self.bounded.iter().zip(&sigma[n_in..]) {
             diag[v] += s;
         }
-        let used = self.hused.iter().map(|&h| hnz[h]);
-        let other = self.hoff.iter().map(|&o| hnz[self.hused[o]]);
-        let outer = self.outer.iter().map(|&[a, b, k]| sigma[k] * jnz[a] * jnz[b]);
-        let eq = self.jeq.iter().map(|&e| jnz[e]);
-        let values = used.chain(other).chain(outer).chain(diag.iter().copied()).chain(eq.clone()).chain(eq);
-        for (&s, v) in self.slot.iter().zip(values) {
-            data[s] += v;
+        // One loop per kind of value (a chain of the iterators costs a branch per value).
+        let mut slots = self.slot.iter();
+        let mut put = |v: f64| data[*slots.next().unwrap()] += v;
+        self.hused.iter().for_each(|&h| put(hnz[h]));
+        self.hoff.iter().for_each(|&o| put(hnz[self.hused[o]]));
+        self.outer.iter().for_each(|&[a, b, k]| put(sigma[k] * jnz[a] * jnz[b]));
+        diag.iter().for_each(|&v| put(v));
+        for _ in 0..2 {
+            self.jeq.iter().for_each(|&e| put(jnz[e]));
         }
     }
 }
