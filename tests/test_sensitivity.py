@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from admpcc import Sim, SurfaceMap
+from admpcc.kkt import Buffered
 from admpcc.model import eta_from_mu
 from admpcc.mpcc import MPCC, MPCCConfig
 from admpcc.reference import ReferencePath
-from admpcc.kkt import Buffered
 from admpcc.sensitivity import SingularKKT, SmoothedMPCC
 
 ETA = eta_from_mu(1.2)

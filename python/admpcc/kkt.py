@@ -13,7 +13,7 @@ whether ``K`` has the inertia of a minimum (every stage's reduced input Hessian 
 the test of the Newton iteration's inertia correction). Measured on 77
 matrices of a label: 60 us a factorisation and solve, against 220 us for CasADi's sparse QR of
 the equilibrated ``K`` (the previous route), with the same accuracy (largest equilibrated
-residual 2e-10). :meth:`KKTMatrix.check` is the paper's Remark 1 made a test: the
+residual 2e-10). :meth:`KKTMatrix.trust` is the paper's Remark 1 made a test: the
 IFT solve carries one extra random right-hand side whose ``|K| |x| / |b|`` estimates the
 condition number; a non-finite solution, an estimate above ``1e10`` or a relative residual
 above ``1e-8`` raises :class:`SingularKKT`.
@@ -112,16 +112,11 @@ class KKTMatrix:
         """``K^-1 rhs`` for the last assembled ``K`` (``rhs``: one or several columns)."""
         return self.rust.solve(self.K.data, rhs)
 
-    def check(self, rhs: np.ndarray, x: np.ndarray) -> float:
-        """Remark 1: the condition estimate of ``K x = rhs`` (last column: ``probe``), or
-        :class:`SingularKKT` when the solve cannot be trusted."""
-        return self.trust(x, *self.rust.check(rhs, x))
-
     @staticmethod
     def trust(x: np.ndarray, condition: float, err: float) -> float:
-        """``condition``, or :class:`SingularKKT` where the solve ``x`` of condition estimate
-        ``condition`` (of the equilibrated ``K``, for the random column) and relative residual
-        ``err`` cannot be trusted."""
+        """Remark 1: ``condition``, or :class:`SingularKKT` where the solve ``x`` of condition
+        estimate ``condition`` (of the equilibrated ``K``, for the random last column ``probe``)
+        and relative residual ``err`` (``_sim.KKT.check``'s numbers) cannot be trusted."""
         if not np.all(np.isfinite(x)):
             raise SingularKKT("KKT matrix is singular: non-finite solution")
         if not (condition < _COND_MAX and err < _RESIDUAL_MAX):

@@ -259,10 +259,10 @@ class MPCC:
         n, k = self.config.T_h, NZ + NW
         rows = self._row_offsets
         layout = {"x_u0": np.array([NZ, NZ + 1]), "x_v0": NZ + 2,
-                  "x_theta": np.append(np.arange(n) * k, n * k) + NX, "x_state0": np.arange(NX),
+                  "x_theta": self._stage_starts + NX, "x_state0": np.arange(NX),
                   "p_x0": np.arange(NX), "p_theta0": NX, "p_q": np.arange(NX + 1, NX + 4),
                   "p_eta": np.arange(NX + 4, NX + 11),
-                  "stages": {"offsets": np.append(np.arange(n + 1) * k, n * k + NZ + NEND), "nx": NZ,
+                  "stages": {"offsets": np.append(self._stage_starts, n * k + NZ + NEND), "nx": NZ,
                              "dynamics": (rows[:n, None] + np.arange(NZ)).ravel(),
                              "initial": rows[0] + NZ + np.arange(NZ), "rows": rows}}
         functions = {k: self._solver.get_function(k)

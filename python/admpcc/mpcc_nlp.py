@@ -18,6 +18,7 @@ never differentiated) or for the other stages.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import subprocess
@@ -42,6 +43,7 @@ _CFLAGS = ("-O2",)
 _NATIVE = "-march=native"
 
 
+@functools.cache
 def _native_target(cc: str) -> str | None:
     """The compiler's resolved target options for ``-march=native`` (instruction sets, tuning),
     or ``None`` where it has no such option."""
