@@ -71,6 +71,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from admpcc import lanes
 from admpcc.model import DT, M_MPCC, NU, NX, build_model, default_params, eta_from_mu
 from admpcc.mpcc_nlp import NEND, NREF, NW, NZ, StageNLP, compiled_library
 from admpcc.reference import ReferencePath
@@ -189,7 +190,8 @@ class MPCC:
         if c.compiled:
             own = {k: solver.get_function(k) for k in ("nlp_jac_g", "nlp_hess_l")}
             faster = stages.derivative_functions(own)
-            self._library = compiled_library(solver, faster)
+            simd = lanes.source(stages, faster["nlp_jac_g"], faster["nlp_hess_l"])
+            self._library = compiled_library(solver, faster, simd)
             solver = ca.nlpsol("mpcc", c.solver, self._library, opts)
         self._solver = solver
 

@@ -114,7 +114,7 @@ class StageNLP:
         for kind in _KINDS:
             syms, cost, rows = _stage(kind, config, params, step)
             g = ca.vertcat(*[e for e, _, _ in rows])
-            diff = {"is_diff_in": [True, True, True, True, False, True]}
+            diff = {"is_diff_in": [True, True, True, True, False, True], "cse": True}
             names = ["z", "w", "z_next", "pc", "eta", "ref"]
             # Cost and rows apart: the objective and its gradient then skip the dynamics.
             self._cost[kind] = ca.Function(f"stage_{kind}_cost", list(syms), [cost], names,
@@ -127,7 +127,7 @@ class StageNLP:
             self._jac[kind] = ca.Function(f"stage_{kind}_jac", list(syms), [g, ca.jacobian(g, zw)],
                                           names, ["g", "jac"], diff)
             self._hess[kind] = ca.Function(f"stage_{kind}_hess", [*syms, sigma, lam], [grad, hess],
-                                           [*names, "sigma", "lam"], ["grad", "hess"])
+                                           [*names, "sigma", "lam"], ["grad", "hess"], {"cse": True})
             self._ng[kind] = g.numel()
             self._bounds[kind] = (np.concatenate([[lo] * e.numel() for e, lo, _ in rows]),
                                   np.concatenate([[hi] * e.numel() for e, _, hi in rows]))
@@ -194,9 +194,9 @@ class StageNLP:
         }
 
 
-def compiled_library(solver: ca.Function, replace: dict | None = None) -> str:
-    """Shared library with ``solver``'s NLP functions (those in ``replace`` substituted),
-    compiled once per distinct C source.
+def compiled_library(solver: ca.Function, replace: dict | None = None, extra: str = "") -> str:
+    """Shared library with ``solver``'s NLP functions (those in ``replace`` substituted) and the C
+    source ``extra`` (:func:`admpcc.lanes.source`), compiled once per distinct C source.
 
     The NLP depends on the horizon, model and vehicle only (track, weights and eta are
     parameters), so one library serves every track. Cache: ``$ADMPCC_CACHE/mpcc``, default
@@ -216,15 +216,20 @@ def compiled_library(solver: ca.Function, replace: dict | None = None) -> str:
     flags = [*_CFLAGS, _NATIVE] if target is not None else list(_CFLAGS)
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(gen.generate(tmp + os.sep))
+        more = Path(tmp) / "mpcc_lanes.c"
+        more.write_text(extra)
         # A cache shared by machines of other CPUs (a cluster's home directory) must not hand
         # them a library with instructions they lack.
-        key = src.read_bytes() + " ".join(flags).encode() + (target or "").encode()
+        key = src.read_bytes() + extra.encode() + " ".join(flags).encode() + (target or "").encode()
         digest = hashlib.sha256(key).hexdigest()
         lib = cache / f"mpcc_{digest[:20]}.so"
         if not lib.exists():
             cache.mkdir(parents=True, exist_ok=True)
             part = lib.with_suffix(f".{os.getpid()}.part")  # parallel builds must not collide
-            subprocess.run([cc, *flags, "-shared", "-fPIC", str(src), "-o", str(part)],
-                           check=True, capture_output=True)
+            build = [cc, *flags, "-shared", "-fPIC", str(src), str(more), "-o", str(part)]
+            try:  # glibc's vector math library (admpcc.lanes), where the C library has one
+                subprocess.run([*build, "-lmvec", "-lm"], check=True, capture_output=True)
+            except subprocess.CalledProcessError:
+                subprocess.run([*build, "-DLANES_SCALAR_MATH", "-lm"], check=True, capture_output=True)
             os.replace(part, lib)
     return str(lib)

@@ -8,6 +8,13 @@
 //! row[nnz]`, or `nrow, ncol, 1` when dense), and thread memory from `name_checkout/release`.
 //! `casadi_int` must be 64-bit and `casadi_real` a double: `NlpFunctions::load` checks both
 //! with the library's `mpcc_nlp_casadi_int_size` and `mpcc_nlp_casadi_real_size`.
+//!
+//! The rows' Jacobian and the Lagrangian's Hessian come from the library's `lanes_jac_g` and
+//! `lanes_hess_l` instead (`admpcc.lanes`: the same nonzeros, several stages per vector
+//! instruction): `int lanes_jac_g(const double* x, const double* p, double* g, double* jac)`,
+//! `int lanes_hess_l(const double* x, const double* p, double sigma, const double* lam,
+//! double* hess)`, with their sizes from `int lanes_sizes(long long* out)` (`x`, `p`, `g`,
+//! the Jacobian's and the Hessian's nonzeros).
 
 use libloading::{Library, Symbol};
 use std::sync::Arc;
@@ -117,10 +124,6 @@ impl Function {
     pub fn out(&self, i: usize) -> &[f64] {
         &self.res[i]
     }
-
-    pub fn n_out(&self) -> usize {
-        self.res.len()
-    }
 }
 
 impl Drop for Function {
@@ -132,12 +135,19 @@ impl Drop for Function {
     }
 }
 
+type LanesJac = unsafe extern "C" fn(*const f64, *const f64, *mut f64, *mut f64) -> i32;
+type LanesHess = unsafe extern "C" fn(*const f64, *const f64, f64, *const f64, *mut f64) -> i32;
+type LanesSizes = unsafe extern "C" fn(*mut i64) -> i32;
+
 /// The MPCC's NLP functions from its compiled library, as the Newton iteration's oracle.
 pub struct NlpFunctions {
     f: Function,
     grad_f: Function,
-    jac_g: Function,
-    hess_l: Function,
+    jac_g: LanesJac,
+    hess_l: LanesHess,
+    /// `x`, `p`, `g`, the Jacobian's and the Hessian's nonzeros.
+    sizes: [usize; 5],
+    _lib: Arc<Library>,
 }
 
 impl NlpFunctions {
@@ -151,12 +161,26 @@ impl NlpFunctions {
                 return Err(format!("{path}: {name} is not {bytes}"));
             }
         }
-        let out = NlpFunctions { f: Function::load(&lib, "nlp_f")?, grad_f: Function::load(&lib, "nlp_grad_f")?,
-                                 jac_g: Function::load(&lib, "nlp_jac_g")?, hess_l: Function::load(&lib, "nlp_hess_l")? };
-        if out.jac_g.n_out() != 2 || out.f.out(0).len() != 1 {
-            return Err(format!("{path}: nlp_jac_g must give (g, jac) and nlp_f a scalar"));
+        let lanes_sizes: LanesSizes = symbol(&lib, "lanes_sizes")?;
+        let mut n = [0i64; 5];
+        // SAFETY: writes the 5 sizes (module docs).
+        if unsafe { lanes_sizes(n.as_mut_ptr()) } != 0 || n.iter().any(|&v| v < 0) {
+            return Err(format!("{path}: lanes_sizes failed"));
         }
-        Ok(out)
+        let sizes = n.map(|v| v as usize);
+        let (f, grad_f) = (Function::load(&lib, "nlp_f")?, Function::load(&lib, "nlp_grad_f")?);
+        if f.out(0).len() != 1 || grad_f.out(0).len() != sizes[0] || f.nnz_in != [sizes[0], sizes[1]] {
+            return Err(format!("{path}: nlp_f must be a scalar and nlp_grad_f and lanes_sizes agree on x and p"));
+        }
+        Ok(NlpFunctions { f, grad_f, jac_g: symbol(&lib, "lanes_jac_g")?, hess_l: symbol(&lib, "lanes_hess_l")?,
+                          sizes, _lib: lib })
+    }
+
+    fn check(&self, z: &[f64], p: &[f64], outs: &[(usize, usize)], what: &str) -> Result<(), String> {
+        if z.len() != self.sizes[0] || p.len() != self.sizes[1] || outs.iter().any(|&(have, want)| have != want) {
+            return Err(format!("{what}: wrong size of an argument or output"));
+        }
+        Ok(())
     }
 }
 
@@ -178,15 +202,24 @@ impl crate::interior::Oracle for NlpFunctions {
         copy(out, self.grad_f.out(0), "nlp_grad_f")
     }
     fn jac_g(&mut self, z: &[f64], p: &[f64], g: &mut [f64], jnz: &mut [f64]) -> Result<(), String> {
-        self.jac_g.call(&[z, p])?;
-        copy(g, self.jac_g.out(0), "g")?;
-        copy(jnz, self.jac_g.out(1), "nlp_jac_g")
+        self.check(z, p, &[(g.len(), self.sizes[2]), (jnz.len(), self.sizes[3])], "lanes_jac_g")?;
+        // SAFETY: every pointer holds the values lanes_sizes gives (checked above).
+        let flag = unsafe { (self.jac_g)(z.as_ptr(), p.as_ptr(), g.as_mut_ptr(), jnz.as_mut_ptr()) };
+        if flag != 0 {
+            return Err(format!("lanes_jac_g failed (flag {flag})"));
+        }
+        Ok(())
     }
     fn hess_l(&mut self, z: &[f64], p: &[f64], on_g: &[f64], out: &mut [f64]) -> Result<(), String> {
-        self.hess_l.call(&[z, p, &[1.0], on_g])?;
-        copy(out, self.hess_l.out(self.hess_l.n_out() - 1), "nlp_hess_l")
+        self.check(z, p, &[(on_g.len(), self.sizes[2]), (out.len(), self.sizes[4])], "lanes_hess_l")?;
+        // SAFETY: as in jac_g; the cost's weight is 1.
+        let flag = unsafe { (self.hess_l)(z.as_ptr(), p.as_ptr(), 1.0, on_g.as_ptr(), out.as_mut_ptr()) };
+        if flag != 0 {
+            return Err(format!("lanes_hess_l failed (flag {flag})"));
+        }
+        Ok(())
     }
     fn sizes(&self) -> (usize, usize, usize) {
-        (self.jac_g.out(0).len(), self.jac_g.out(1).len(), self.hess_l.out(self.hess_l.n_out() - 1).len())
+        (self.sizes[2], self.sizes[3], self.sizes[4])
     }
 }
