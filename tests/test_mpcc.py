@@ -5,8 +5,10 @@ default), so that these tests exercise the controller alone. IPOPT runs uncompil
 run of this file short; FATROP runs compiled (the library is cached after the first run).
 """
 
+import ctypes
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
@@ -152,6 +154,35 @@ def test_stage_derivatives_equal_casadis_own(stadium, fatrop, solver):
         for a, b in zip(ours, theirs):
             a, b = np.asarray(a.full()), np.asarray(b.full())
             assert np.max(np.abs(a - b)) <= 1e-10 * max(1.0, np.max(np.abs(b)))
+
+
+@pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
+def test_lanes_give_the_compiled_derivatives(stadium, fatrop, solver):
+    """The library's lanes_jac_g and lanes_hess_l (admpcc.lanes: several stages per vector
+    instruction, the P_j Newton iteration's) give the nonzeros of its nlp_jac_g and nlp_hess_l,
+    at a perturbed plan with random multipliers."""
+    mpcc = fatrop if solver == "fatrop" else MPCC(stadium, MPCCConfig(solver=solver))
+    nlp = mpcc.nlp()
+    rng = np.random.default_rng(4)
+    x0 = np.array([0.0, 0.3, 0.02, 14.0, 0.4, 0.1, 0.03])
+    mpcc.reset(x0, 0.0)
+    plan = mpcc.plan_vector() + 0.05 * rng.standard_normal(mpcc.plan_vector().size)
+    p = np.asarray(mpcc.parameters(x0, 0.0, (2.0, 800.0, 300.0), eta_from_mu(0.9), plan), dtype=float)
+    lam = rng.standard_normal(nlp["lbg"].size)
+    lib = ctypes.CDLL(nlp["library"])
+    sizes = np.zeros(5, dtype=np.int64)
+    assert lib.lanes_sizes(ctypes.c_void_p(sizes.ctypes.data)) == 0
+    assert list(sizes[:3]) == [plan.size, p.size, lam.size]
+    g, jac, hess = (np.zeros(n) for n in sizes[2:])
+    ptr = [ctypes.c_void_p(a.ctypes.data) for a in (plan, p, g, jac, lam, hess)]
+    assert lib.lanes_jac_g(*ptr[:4]) == 0
+    assert lib.lanes_hess_l(ptr[0], ptr[1], ctypes.c_double(0.7), ptr[4], ptr[5]) == 0
+    g0, jac0 = nlp["nlp_jac_g"](plan, p)
+    hess0 = nlp["nlp_hess_l"].call([plan, p, 0.7, lam])[-1]  # IPOPT: one output, the upper triangle
+    for ours, theirs in ((g, g0), (jac, jac0), (hess, hess0)):
+        theirs = np.array(ca.DM(theirs).nonzeros())
+        assert ours.size == theirs.size
+        assert np.max(np.abs(ours - theirs)) <= 1e-12 * max(1.0, np.max(np.abs(theirs)))
 
 
 @pytest.mark.parametrize("solver", ["fatrop", "ipopt"])

@@ -1,12 +1,13 @@
 """Newton's method on the smoothed MPCC ``P_j`` (:mod:`admpcc.sensitivity`): a primal-dual
 interior-point method with a fixed barrier ``eps1``, run by the Rust core
-(:class:`admpcc._sim.PjNewton`) on the MPCC's compiled CasADi functions and the stage-wise
-KKT solve of :mod:`admpcc.kkt`, so that an iteration costs no Python. Measured on the label at
-theta 323.8 m of ``admpcc bench label`` (10200-10250 Newton iterations each way): 9.05 s with
-this iteration in Python over the same functions and KKT solve, 6.76 s here. Later, by
-:attr:`admpcc._sim.PjNewton.work` on the same label: 10015 steps in 2.35 s, of which 0.70 s in
-6434 compiled Hessians, 0.83 s in 12191 Jacobians (with ``f`` and its gradient: one per
-line-search trial and start) and 0.43 s in the KKT factorisations and solves.
+(:class:`admpcc._sim.PjNewton`) on the MPCC's compiled CasADi functions (the Jacobian and
+Hessian several stages at once: :mod:`admpcc.lanes`) and the stage-wise KKT solve of
+:mod:`admpcc.kkt`, so that an iteration costs no Python. Measured on the label at theta
+323.8 m of ``admpcc bench label`` (10200-10250 Newton iterations each way): 9.05 s with this
+iteration in Python over the same functions and KKT solve, 6.76 s here. Now, by
+:attr:`admpcc._sim.PjNewton.work` on the same label: 10767 steps in 1.49 s, of which 0.25 s in
+7240 Hessians, 0.27 s in 13223 Jacobians (with ``f`` and its gradient: one per line-search
+trial and start) and 0.56 s in the KKT factorisations and solves.
 
 The conditions of ``P_j`` with a slack ``s_i > 0`` and a multiplier ``beta_i > 0`` per
 inequality (distance ``d_i(z) = -h_in,i``)::

@@ -7,15 +7,18 @@ is straight-line code on scalar temporaries; :func:`_vectorise` rewrites it with
 a vector of ``LANES`` doubles (GCC and Clang vector extensions), so that one call evaluates
 ``LANES`` stages in vector instructions: 8 with AVX-512, 4 with AVX2, else 2. Sines, cosines
 and arctangents go to glibc's vector math library (libmvec, within 4 ulp) on x86-64 with
-glibc >= 2.35, else to the scalar libm lane by lane. One middle stage of the paper's MPCC with
-8 lanes (AVX-512): Jacobian 0.44 us against 2.76 us for CasADi's scalar code, Hessian 0.81 us
-against 4.34 us (2.0 and 2.2 times faster lane by lane with the scalar libm).
+glibc >= 2.35, else to the scalar libm lane by lane. The first and last stages keep CasADi's
+scalar functions.
 
-The first and last stages keep CasADi's scalar functions. ``lanes_jac_g(x, p, g, jac)`` and
-``lanes_hess_l(x, p, sigma, lam, hess)`` (C) give the nonzeros of the compiled ``nlp_jac_g``
-and of the last output of ``nlp_hess_l``, in their sparsity patterns: each stage's inputs are
-gathered and its outputs scattered by index tables built here from the NLP's own expressions
-(:func:`_gather`) and patterns, checked to cover every nonzero once.
+``lanes_jac_g(x, p, g, jac)`` and ``lanes_hess_l(x, p, sigma, lam, hess)`` (C) give the nonzeros
+of the compiled ``nlp_jac_g`` and of the last output of ``nlp_hess_l`` in their sparsity
+patterns (to about 1e-15 relative): each stage's inputs are gathered and its outputs scattered
+by index tables built here from the NLP's own expressions (:func:`_gather`) and patterns, and
+checked to give every nonzero once. On the paper's MPCC (``T_h = 20``, AVX-512, 19 middle
+stages in 3 calls): 25.8 us against 55 us for ``nlp_jac_g``, 37.9 us against 88 us for
+``nlp_hess_l``; ``admpcc bench label`` 1.96-2.14 s per label against 3.00-3.44 s, run side by
+side, with the same Newton steps to 0.05 %. gcc takes about 30 s for the library instead of
+14 s, once per cache.
 """
 
 from __future__ import annotations
