@@ -29,7 +29,7 @@ import warnings
 import casadi as ca
 import numpy as np
 
-_LANE_MATH = ("sin", "cos", "tan", "atan", "atan2")
+_LANE_MATH = ("sin", "cos", "tan", "atan", "atan2", "casadi_sq")
 _VECTOR = r"""
 #include <math.h>
 #include <string.h>
@@ -120,10 +120,8 @@ def _vectorise(code: str, name: str, shared: set, keep: set) -> str:
                 out.append(f"ST(res[{m.group(1)}]+{m.group(2)}*LANES,{m.group(3)});")
         elif m := re.fullmatch(r"(a\d+)=(-?[0-9.]+(?:e[-+]?\d+)?);", line):
             out.append(f"{m.group(1)}=BC({m.group(2)});")
-        elif re.fullmatch(r"a\d+=[-+*/(),.0-9ea-z_]+;", line):
-            calls = set(re.findall(r"([a-z_]\w*)\(", line))
-            if not calls <= {*_LANE_MATH, "casadi_sq"}:
-                raise ValueError(f"{name}: cannot vectorise {line!r}")
+        elif re.fullmatch(r"a\d+=[-+*/(),.\w]+;", line) and all(
+                re.fullmatch(r"a\d+", w) or w in _LANE_MATH for w in re.findall(r"\b[a-z_]\w*", line)):
             out.append(re.sub(r"\b(casadi_sq|atan2|atan|tan|sin|cos)\(",
                               lambda c: "v" + c.group(1).removeprefix("casadi_") + "(", line))
         else:

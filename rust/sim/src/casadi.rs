@@ -1,6 +1,7 @@
 //! Functions of a CasADi-generated C library (`admpcc.mpcc_nlp.compiled_library`), called in
 //! place: the P_j Newton iteration (`interior`) evaluates the MPCC's compiled `nlp_f`,
-//! `nlp_grad_f`, `nlp_jac_g` and `nlp_hess_l` without a round trip through Python.
+//! `nlp_grad_f` and the rows' Jacobian and Lagrangian's Hessian without a round trip through
+//! Python.
 //!
 //! CasADi's C interface, per function `name`: `int name(const double** arg, double** res,
 //! casadi_int* iw, double* w, int mem)`, its work sizes from `name_work`, the compressed
@@ -151,7 +152,7 @@ pub struct NlpFunctions {
 }
 
 impl NlpFunctions {
-    /// `nlp_f`, `nlp_grad_f`, `nlp_jac_g` and `nlp_hess_l` of the library at `path`.
+    /// `nlp_f`, `nlp_grad_f`, `lanes_jac_g` and `lanes_hess_l` of the library at `path`.
     pub fn load(path: &str) -> Result<Self, String> {
         let lib = open(path)?;
         for (name, bytes) in [("mpcc_nlp_casadi_int_size", 8), ("mpcc_nlp_casadi_real_size", 8)] {
