@@ -125,12 +125,20 @@ def test_stagewise_kkt_solve_matches_a_dense_solve(ref, state):
     with pytest.raises(ValueError, match="data must have shape"):
         kkt.rust.solve(kkt.K.data[:-1], rhs)
     # Remark 1's numbers, against their definition in numpy.
-    K, Ks = kkt.K.toarray(), scale[:, None] * kkt.K.toarray() * scale
+    Ks = scale[:, None] * kkt.K.toarray() * scale
     condition = np.abs(Ks).sum(axis=0).max() * np.abs(riccati[:, -1] / scale).sum() / np.abs(scale * rhs[:, -1]).sum()
-    residual = np.linalg.norm(K @ riccati - rhs) / (np.linalg.norm(kkt.K.data) * np.linalg.norm(riccati) + np.linalg.norm(rhs))
     got = kkt.rust.check(rhs, riccati)
-    assert got[0] == pytest.approx(condition, rel=1e-10) and got[1] == pytest.approx(residual, rel=1e-6, abs=1e-18)
-    assert 1 < got[0] < 1e10 and got[1] < 1e-12
+    assert got[0] == pytest.approx(condition, rel=1e-10)
+    assert 1 < got[0] < 1e10 and got[1] < 1e-15  # a backward-stable solve
+    # The residual is the equilibrated system's: it sees an error in any row, here in a row of
+    # small entries that K's own barrier entries (near 1e13) would hide.
+    bad = riccati.copy()
+    row = int(np.argmax(scale))
+    bad[row] += 1e-6 * np.abs(bad[row]).max()
+    xs, bs = bad / scale[:, None], scale[:, None] * rhs
+    residual = np.linalg.norm(Ks @ xs - bs) / (np.linalg.norm(Ks) * np.linalg.norm(xs) + np.linalg.norm(bs))
+    assert kkt.rust.check(rhs, bad)[1] == pytest.approx(residual, rel=1e-6)
+    assert residual > 1e-12
     with pytest.raises(ValueError, match="must both have shape"):
         kkt.rust.check(rhs, riccati[:, :2])
 

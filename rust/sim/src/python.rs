@@ -728,8 +728,8 @@ impl KKT {
         Ok(if rhs.ndim() == 1 { arr.into_any() } else { arr.reshape([dim, cols])?.into_any() })
     }
 
-    /// Remark 1's condition estimate (last column) and relative residual of `K x = rhs` for the
-    /// last factorised `K`; `rhs` and `x` of shape (dim, k).
+    /// Remark 1's condition estimate (last column) and relative residual of `K x = rhs`, both of the
+    /// equilibrated system (`StageKkt::check`), for the last factorised `K`; `rhs` and `x` of shape (dim, k).
     fn check(&self, rhs: ArrayIn<'_>, x: ArrayIn<'_>) -> PyResult<(f64, f64)> {
         let dim = self.stages.dim();
         let cols = match (rhs.shape(), x.shape()) {
