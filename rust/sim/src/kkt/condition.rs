@@ -20,18 +20,30 @@ impl StageKkt {
             let m = column(c).fold(0.0f64, |m, i| m.max(self.data[i].abs()));
             if m > 0.0 { 1.0 / m.sqrt() } else { 1.0 }
         }).collect();
-        let scale = &scale;
-        let scaled = |c: usize| column(c).map(move |i| self.data[i] * scale[self.indices[i]] * scale[c]);
-        let ks_norm = (0..dim).map(|c| scaled(c).map(f64::abs).sum::<f64>()).fold(0.0f64, f64::max);
-        let ks_frob = (0..dim).flat_map(scaled).map(|v| v * v).sum::<f64>().sqrt();
+        let (mut ks_norm, mut ks_frob) = (0.0f64, 0.0);
+        for c in 0..dim {
+            let mut sum = 0.0;
+            for i in column(c) {
+                let v = self.data[i] * scale[self.indices[i]] * scale[c];
+                sum += v.abs();
+                ks_frob += v * v;
+            }
+            ks_norm = ks_norm.max(sum);
+        }
         let last = cols - 1;
         let xs: f64 = (0..dim).map(|r| (x[r * cols + last] / scale[r]).abs()).sum();
         let bs: f64 = (0..dim).map(|r| (scale[r] * b[r * cols + last]).abs()).sum();
         let mut kx = vec![0.0; dim * cols];
         self.multiply(x, cols, &mut kx);
-        let row = |k: usize| scale[k / cols];
-        let sq = |f: &dyn Fn(usize) -> f64| (0..dim * cols).map(|k| f(k) * f(k)).sum::<f64>().sqrt();
-        let (res, x_frob, b_frob) = (sq(&|k| row(k) * (kx[k] - b[k])), sq(&|k| x[k] / row(k)), sq(&|k| row(k) * b[k]));
-        Ok((ks_norm * xs / bs, res / (ks_frob * x_frob + b_frob)))
+        let (mut res, mut x_frob, mut b_frob) = (0.0, 0.0, 0.0);
+        for (r, &s) in scale.iter().enumerate() {
+            for k in r * cols..(r + 1) * cols {
+                let (e, v, w) = (s * (kx[k] - b[k]), x[k] / s, s * b[k]);
+                res += e * e;
+                x_frob += v * v;
+                b_frob += w * w;
+            }
+        }
+        Ok((ks_norm * xs / bs, res.sqrt() / (ks_frob.sqrt() * x_frob.sqrt() + b_frob.sqrt())))
     }
 }
