@@ -230,7 +230,7 @@ def source(stages, jac: ca.Function, hess: ca.Function) -> str:
 
     scalar = ca.CodeGenerator("mpcc_lanes.c", {"with_header": False})
     tables, calls = "", {"jac": "", "hess": ""}
-    for kind in ("first", "middle", "last"):
+    for kind in dict.fromkeys(stages.kinds):  # first, middle (if T_h > 1), last
         for family, out in (("jac", jac_out), ("hess", hess_out)):
             code, call = _kind(stages, where, family, kind, out, scalar)
             tables, calls[family] = tables + code, calls[family] + call
@@ -241,7 +241,7 @@ def source(stages, jac: ca.Function, hess: ca.Function) -> str:
     for family, counts in cover.items():
         if not np.all(counts == 1):
             raise ValueError(f"the stages' {family} outputs do not give the NLP's nonzeros once each")
-    fns = [f[k] for f in (stages._jac, stages._hess) for k in ("first", "middle", "last")]
+    fns = [f[k] for f in (stages._jac, stages._hess) for k in set(stages.kinds)]
     sizes = {"NX": nx, "NP": n_p, "NG": ng, "NSRC": nx + n_p + 1 + ng + 1, "SZW": max(f.sz_w() for f in fns),
              "LANES_IN": max(sum(a.size for a in w) for w in where),
              "LANES_OUT": max(sum(f.nnz_out(k) for k in range(f.n_out())) for f in fns)}
