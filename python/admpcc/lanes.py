@@ -29,6 +29,8 @@ import warnings
 import casadi as ca
 import numpy as np
 
+from admpcc.vehicle import eta_from_mu
+
 _LANE_MATH = ("sin", "cos", "tan", "atan", "atan2", "casadi_sq")
 _VECTOR = r"""
 #include <math.h>
@@ -164,12 +166,31 @@ def _table(name: str, values) -> str:
     return f"static const int {name}[{max(values.size, 1)}] = {{{','.join(map(str, values)) or '0'}}};\n"
 
 
-def _kind(stages, where, family: str, kind: str, outputs, scalar) -> tuple[str, str]:
-    """Tables and the ``lanes_run`` call of one derivative ``family`` ("jac" or "hess") on the
-    stages of ``kind``; ``outputs(i, k, fn)``: where each nonzero of output ``k`` of stage ``i``
-    goes. The middle stages run in lanes, the others (and a function :func:`_vectorise` cannot
-    rewrite, with a warning) through CasADi's scalar C, added to the generator ``scalar``."""
-    stage = [i for i, k in enumerate(stages.kinds) if k == kind]
+def _first_as_middle(stages, n_dynamics: int) -> bool:
+    """Whether the first stage's Hessian is the middle stages' with zero multipliers on the rows
+    past the ``n_dynamics`` dynamics rows (the first stage's other rows, fixing ``x_0`` and
+    ``theta_0``, are linear), at random points: then stage 0 takes an idle middle lane."""
+    first, middle = stages._hess["first"], stages._hess["middle"]
+    if any(first.sparsity_in(k) != middle.sparsity_in(k) for k in range(first.n_in() - 1)):
+        return False
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        args = [rng.uniform(0.5, 1.5, first.nnz_in(k)) for k in range(first.n_in())]
+        args[4] = eta_from_mu(rng.uniform(0.6, 1.2))  # tan(pi / (2 eta)) is finite for these
+        lam = np.zeros(middle.nnz_in(7))
+        lam[:n_dynamics] = args[7][:n_dynamics]
+        a, b = (np.array(ca.DM(f(*x)[1])) for f, x in ((first, args), (middle, [*args[:7], lam])))
+        if not np.allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(a).max()):
+            return False
+    return True
+
+
+def _kind(stages, where, family: str, kind: str, outputs, scalar, stage: list) -> tuple[str, str]:
+    """Tables and the ``lanes_run`` call of one derivative ``family`` ("jac" or "hess") of
+    ``kind`` on the stages ``stage`` (inputs at ``where``); ``outputs(i, k, fn)``: where each
+    nonzero of output ``k`` of stage ``i`` goes. The middle stages run in lanes, the others (and
+    a function :func:`_vectorise` cannot rewrite, with a warning) through CasADi's scalar C,
+    added to the generator ``scalar``."""
     fn = (stages._jac if family == "jac" else stages._hess)[kind]
     tag, n_in, n_out = f"{family}_{kind}", fn.n_in(), fn.n_out()
     ins = [np.array([where[i][k] for i in stage]) for k in range(n_in)]
@@ -228,15 +249,26 @@ def source(stages, jac: ca.Function, hess: ca.Function) -> str:
         cover["hess"][at[at >= 0]] += 1
         return at
 
+    # A stage's first rows are its dynamics, z_{i+1} - (...): +I in z_{i+1}.
+    n_dyn = where[0][2].size
+    ones = [jac_at[(g_rows[i] + r, where[i][2][r])] for i, kind in enumerate(stages.kinds)
+            if kind != "last" for r in range(n_dyn)]
+    # Stage 0's Hessian in one of the middle lanes (19 stages leave 5 of 24 idle): 4 % of a label.
+    first_lane = "middle" in stages.kinds and _first_as_middle(stages, n_dyn)
+    zero = nx + n_p + 1 + ng  # src's structural zero
     scalar = ca.CodeGenerator("mpcc_lanes.c", {"with_header": False})
     tables, calls = "", {"jac": "", "hess": ""}
     for kind in dict.fromkeys(stages.kinds):  # first, middle (if T_h > 1), last
         for family, out in (("jac", jac_out), ("hess", hess_out)):
-            code, call = _kind(stages, where, family, kind, out, scalar)
+            stage, at = [i for i, k in enumerate(stages.kinds) if k == kind], where
+            if family == "hess" and first_lane and kind == "first":
+                continue
+            if family == "hess" and first_lane and kind == "middle":
+                lam = np.full(stages._hess["middle"].nnz_in(7), zero)
+                lam[:n_dyn] = where[0][7][:n_dyn]
+                stage, at = [0, *stage], [[*where[0][:7], lam], *where[1:]]
+            code, call = _kind(stages, at, family, kind, out, scalar, stage)
             tables, calls[family] = tables + code, calls[family] + call
-    # A stage's first rows are its dynamics, z_{i+1} - (...): +I in z_{i+1}.
-    ones = [jac_at[(g_rows[i] + r, where[i][2][r])] for i, kind in enumerate(stages.kinds)
-            if kind != "last" for r in range(where[i][2].size)]
     cover["jac"][ones] += 1
     for family, counts in cover.items():
         if not np.all(counts == 1):

@@ -54,6 +54,19 @@ def _native_target(cc: str) -> str | None:
         return None
 
 
+@functools.cache
+def _links_vector_math(cc: str) -> bool:
+    """Whether ``cc`` links against glibc's vector math library (``-lmvec``, :mod:`admpcc.lanes`)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp) / "main.c"
+        src.write_text("int main(void) { return 0; }\n")
+        try:
+            return subprocess.run([cc, str(src), "-lmvec", "-o", str(Path(tmp) / "main")],
+                                  capture_output=True).returncode == 0
+        except OSError:
+            return False
+
+
 def _stage(kind: str, config, params, step):
     """Cost and rows ``(expr, lo, hi)`` of one stage of ``kind`` in SX, and its symbols."""
     c, m = config, params.m
@@ -217,22 +230,24 @@ def compiled_library(solver: ca.Function, replace: dict | None = None, extra: st
     cc = os.environ.get("CC", "gcc")
     target = _native_target(cc)
     flags = [*_CFLAGS, _NATIVE] if target is not None else list(_CFLAGS)
+    vector_math = _links_vector_math(cc)  # else admpcc.lanes calls the scalar libm lane by lane
+    libs = ["-lmvec", "-lm"] if vector_math else ["-lm"]
+    flags += [] if vector_math else ["-DLANES_SCALAR_MATH"]
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(gen.generate(tmp + os.sep))
         more = Path(tmp) / "mpcc_lanes.c"
         more.write_text(extra)
         # A cache shared by machines of other CPUs (a cluster's home directory) must not hand
         # them a library with instructions they lack.
-        key = src.read_bytes() + extra.encode() + " ".join(flags).encode() + (target or "").encode()
+        key = src.read_bytes() + extra.encode() + " ".join(flags + libs).encode() + (target or "").encode()
         digest = hashlib.sha256(key).hexdigest()
         lib = cache / f"mpcc_{digest[:20]}.so"
         if not lib.exists():
             cache.mkdir(parents=True, exist_ok=True)
             part = lib.with_suffix(f".{os.getpid()}.part")  # parallel builds must not collide
-            build = [cc, *flags, "-shared", "-fPIC", str(src), str(more), "-o", str(part)]
-            try:  # glibc's vector math library (admpcc.lanes), where the C library has one
-                subprocess.run([*build, "-lmvec", "-lm"], check=True, capture_output=True)
-            except subprocess.CalledProcessError:
-                subprocess.run([*build, "-DLANES_SCALAR_MATH", "-lm"], check=True, capture_output=True)
+            done = subprocess.run([cc, *flags, "-shared", "-fPIC", str(src), str(more), "-o", str(part), *libs],
+                                  capture_output=True, text=True)
+            if done.returncode != 0:
+                raise RuntimeError(f"{cc} could not compile the MPCC's library:\n{done.stderr[-2000:]}")
             os.replace(part, lib)
     return str(lib)
