@@ -7,8 +7,10 @@ is straight-line code on scalar temporaries; :func:`_vectorise` rewrites it with
 a vector of ``LANES`` doubles (GCC and Clang vector extensions), so that one call evaluates
 ``LANES`` stages in vector instructions: 8 with AVX-512, 4 with AVX2, else 2. Sines, cosines
 and arctangents go to glibc's vector math library (libmvec, within 4 ulp) on x86-64 with
-glibc >= 2.35, else to the scalar libm lane by lane. The first and last stages keep CasADi's
-scalar functions.
+glibc >= 2.35, else to the scalar libm lane by lane. The first stage's Hessian takes an idle
+middle lane where it is the middle stages' with zero multipliers on their path rows (checked
+at random points, :func:`_first_as_middle`); the other first- and last-stage derivatives keep
+CasADi's scalar functions.
 
 ``lanes_jac_g(x, p, g, jac)`` and ``lanes_hess_l(x, p, sigma, lam, hess)`` (C) give the nonzeros
 of the compiled ``nlp_jac_g`` and of the last output of ``nlp_hess_l`` in their sparsity
@@ -16,9 +18,9 @@ patterns (to about 1e-15 relative): each stage's inputs are gathered and its out
 by index tables built here from the NLP's own expressions (:func:`_gather`) and patterns, and
 checked to give every nonzero once. On the paper's MPCC (``T_h = 20``, AVX-512, 19 middle
 stages in 3 calls): 25.8 us against 55 us for ``nlp_jac_g``, 37.9 us against 88 us for
-``nlp_hess_l``; ``admpcc bench label`` 1.96-2.14 s per label against 3.00-3.44 s, run side by
-side, with the same Newton steps to 0.05 %. gcc takes about 30 s for the library instead of
-14 s, once per cache.
+``nlp_hess_l`` (with the first stage in a lane, 8 % less); ``admpcc bench label`` 1.96-2.14 s
+per label against 3.00-3.44 s, run side by side, with the same Newton steps to 0.3 %. gcc
+takes about 30 s for the library instead of 14 s, once per cache.
 """
 
 from __future__ import annotations
