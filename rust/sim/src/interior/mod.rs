@@ -209,9 +209,8 @@ impl<O: Oracle> Newton<O> {
         let mut it = 0;
         while it <= max_iter {
             ex = if mu == eps1 { self.exact(&pt, &lam) } else { None };
-            if let Some(e) = &ex {
-                let stalled = e.inf <= e.noise && e.norm > 0.5 * last;
-                if e.inf <= tol || stalled {
+            if let Some(e) = &mut ex {
+                if e.inf <= tol || (e.norm > 0.5 * last && e.inf <= self.noise(&pt, e)) {
                     return Ok(self.finish(pt, lam, ex.unwrap(), it));
                 }
             }
@@ -258,7 +257,7 @@ impl<O: Oracle> Newton<O> {
             nu = nu.max(1.1 * lam_max.max(beta_max) + 1.0);
             match self.line_search(&pt, &lam, &s, &beta_t, norm, (dz, dlam, &ds), nu, mu, p, zc)? {
                 None => {
-                    if let Some(e) = ex.take_if(|e| e.inf <= e.noise) {
+                    if let Some(e) = ex.take_if(|e| e.inf <= self.noise(&pt, e)) {
                         return Ok(self.finish(pt, lam, e, it));
                     }
                     break;
@@ -338,8 +337,9 @@ impl<O: Oracle> Newton<O> {
         self.work
     }
 
-    fn finish(&self, pt: Point, lam: Vec<f64>, ex: Exact, iterations: usize) -> Solution {
-        Solution { z: pt.z, lam, iterations, inf: ex.inf, norm: ex.norm, noise: ex.noise, on_g: ex.on_g,
+    fn finish(&self, pt: Point, lam: Vec<f64>, mut ex: Exact, iterations: usize) -> Solution {
+        let noise = self.noise(&pt, &mut ex);
+        Solution { z: pt.z, lam, iterations, inf: ex.inf, norm: ex.norm, noise, on_g: ex.on_g,
                    jnz: pt.jnz, d: pt.d }
     }
 

@@ -19,11 +19,12 @@ pub(super) struct Point {
     pub(super) f0: f64,
 }
 
-/// The exact residual of `P_j` (barrier multipliers `eps1 / d`).
+/// The exact residual of `P_j` (barrier multipliers `eps1 / d`); its rounding level `noise`
+/// is computed where a decision needs it (`Newton::noise`).
 pub(super) struct Exact {
     pub(super) inf: f64,
     pub(super) norm: f64,
-    pub(super) noise: f64,
+    pub(super) noise: Option<f64>,
     pub(super) on_g: Vec<f64>,
 }
 
@@ -175,15 +176,22 @@ impl<O: Oracle> Newton<O> {
         let (grad, on_g) = self.stationarity(pt, lam, &beta);
         let inf = inf_norm(&grad).max(inf_norm(&pt.h_eq));
         let norm = norm2(grad.iter().chain(&pt.h_eq).copied());
-        let mut noise = STALL;
-        if STALL < inf && inf <= NOISE_MAX {
+        Some(Exact { inf, norm, noise: None, on_g })
+    }
+
+    /// The rounding level of `ex`'s residual at `pt` (at least `STALL`), computed once.
+    pub(super) fn noise(&self, pt: &Point, ex: &mut Exact) -> f64 {
+        *ex.noise.get_or_insert_with(|| {
+            let (inf, eps1) = (ex.inf, self.st.eps1);
+            if !(STALL < inf && inf <= NOISE_MAX) {
+                return STALL;
+            }
             // Rounding of the barrier terms: d is known to eps_mach (|g| + |b|) (admpcc.interior).
             let spread: Vec<f64> = pt.d.iter().zip(self.st.sign.iter().zip(&self.st.bound))
                 .map(|(&d, (&s, &b))| 100.0 * 2.2e-16 * eps1 * ((s * d + b).abs() + b.abs()) / (d * d)).collect();
             let abs_j: Vec<f64> = pt.jnz.iter().map(|v| v.abs()).collect();
-            noise = noise.max(inf_norm(&self.grad_d(&abs_j, &spread, false)));
-        }
-        Some(Exact { inf, norm, noise, on_g })
+            STALL.max(inf_norm(&self.grad_d(&abs_j, &spread, false)))
+        })
     }
 
     /// Norm of the interior-point residual: stationarity, `h_eq`, `d - s`, `beta - mu / s`.
