@@ -5,9 +5,9 @@ Hessian several stages at once: :mod:`admpcc.lanes`) and the stage-wise KKT solv
 :mod:`admpcc.kkt`, so that an iteration costs no Python. Measured on the label at theta
 323.8 m of ``admpcc bench label`` (10200-10250 Newton iterations each way): 9.05 s with this
 iteration in Python over the same functions and KKT solve, 6.76 s here. Now, by
-:attr:`admpcc._sim.PjNewton.work` on the same label: 10767 steps in 1.49 s, of which 0.25 s in
-7240 Hessians, 0.27 s in 13223 Jacobians (with ``f`` and its gradient: one per line-search
-trial and start) and 0.56 s in the KKT factorisations and solves.
+:attr:`admpcc._sim.PjNewton.work` on the same label: 10767 steps in 1.33 s, of which 0.18 s in
+7224 Hessians, 0.27 s in 13223 Jacobians (with ``f`` and its gradient: one per line-search
+trial and start) and 0.49 s in the KKT factorisations and solves.
 
 The conditions of ``P_j`` with a slack ``s_i > 0`` and a multiplier ``beta_i > 0`` per
 inequality (distance ``d_i(z) = -h_in,i``)::

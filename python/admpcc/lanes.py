@@ -33,7 +33,8 @@ import numpy as np
 
 from admpcc.vehicle import eta_from_mu
 
-_LANE_MATH = ("sin", "cos", "tan", "atan", "atan2", "casadi_sq")
+_LANE_MATH = ("sin", "cos", "tan", "atan", "atan2", "casadi_sq")  # each has a v<name> below
+_CALL = re.compile(r"\b(" + "|".join(_LANE_MATH) + r")\(")
 _VECTOR = r"""
 #include <math.h>
 #include <string.h>
@@ -126,8 +127,7 @@ def _vectorise(code: str, name: str, shared: set, keep: set) -> str:
             out.append(f"{m.group(1)}=BC({m.group(2)});")
         elif re.fullmatch(r"a\d+=[-+*/(),.\w]+;", line) and all(
                 re.fullmatch(r"a\d+", w) or w in _LANE_MATH for w in re.findall(r"\b[a-z_]\w*", line)):
-            out.append(re.sub(r"\b(casadi_sq|atan2|atan|tan|sin|cos)\(",
-                              lambda c: "v" + c.group(1).removeprefix("casadi_") + "(", line))
+            out.append(re.sub(_CALL, lambda c: "v" + c.group(1).removeprefix("casadi_") + "(", line))
         else:
             raise ValueError(f"{name}: cannot vectorise {line!r}")
     head = f"static int {name}(const double** arg, double** res, long long* iw, double* w, int mem) {{"
@@ -255,9 +255,10 @@ def source(stages, jac: ca.Function, hess: ca.Function) -> str:
     n_dyn = where[0][2].size
     ones = [jac_at[(g_rows[i] + r, where[i][2][r])] for i, kind in enumerate(stages.kinds)
             if kind != "last" for r in range(n_dyn)]
-    # Stage 0's Hessian in one of the middle lanes (19 stages leave 5 of 24 idle): 4 % of a label.
+    # Stage 0's Hessian in one of the middle lanes (19 stages leave 5 of 24 idle): lanes_hess_l
+    # 37-44 against 41-48 us.
     first_lane = "middle" in stages.kinds and _first_as_middle(stages, n_dyn)
-    zero = nx + n_p + 1 + ng  # src's structural zero
+    zero = nx + n_p + 1 + ng  # src's structural zero, its last value (_gather)
     scalar = ca.CodeGenerator("mpcc_lanes.c", {"with_header": False})
     tables, calls = "", {"jac": "", "hess": ""}
     for kind in dict.fromkeys(stages.kinds):  # first, middle (if T_h > 1), last
@@ -276,7 +277,7 @@ def source(stages, jac: ca.Function, hess: ca.Function) -> str:
         if not np.all(counts == 1):
             raise ValueError(f"the stages' {family} outputs do not give the NLP's nonzeros once each")
     fns = [f[k] for f in (stages._jac, stages._hess) for k in set(stages.kinds)]
-    sizes = {"NX": nx, "NP": n_p, "NG": ng, "NSRC": nx + n_p + 1 + ng + 1, "SZW": max(f.sz_w() for f in fns),
+    sizes = {"NX": nx, "NP": n_p, "NG": ng, "NSRC": zero + 1, "SZW": max(f.sz_w() for f in fns),
              "LANES_IN": max(sum(a.size for a in w) for w in where),
              "LANES_OUT": max(sum(f.nnz_out(k) for k in range(f.n_out())) for f in fns)}
     return (scalar.dump() + "".join(f"#define {k} {v}\n" for k, v in sizes.items()) + _VECTOR + _RUN

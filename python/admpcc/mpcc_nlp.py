@@ -230,9 +230,11 @@ def compiled_library(solver: ca.Function, replace: dict | None = None, extra: st
     cc = os.environ.get("CC", "gcc")
     target = _native_target(cc)
     flags = [*_CFLAGS, _NATIVE] if target is not None else list(_CFLAGS)
-    vector_math = _links_vector_math(cc)  # else admpcc.lanes calls the scalar libm lane by lane
-    libs = ["-lmvec", "-lm"] if vector_math else ["-lm"]
-    flags += [] if vector_math else ["-DLANES_SCALAR_MATH"]
+    libs = ["-lm"]
+    if _links_vector_math(cc):
+        libs.insert(0, "-lmvec")
+    else:  # admpcc.lanes calls the scalar libm lane by lane
+        flags.append("-DLANES_SCALAR_MATH")
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(gen.generate(tmp + os.sep))
         more = Path(tmp) / "mpcc_lanes.c"
