@@ -1,4 +1,11 @@
-"""Shared test fixtures: where the real circuits of ``../shared/tracks`` are."""
+"""Shared test fixtures: where the real circuits are, found as the CLI finds them.
+
+A real circuit (TUM FTM racetrack database) is read from ``../shared/tracks`` beside the checkout
+when present (``ADMPCC_SHARED_TRACKS`` overrides the folder), else wherever
+:func:`admpcc.tracks.resolve_track` finds it (``ADMPCC_TRACK_PATH``, the download cache), so
+that on a fresh clone ``admpcc tracks fetch Oschersleben`` turns the real-track tests on. It is
+read there, never copied into the repository.
+"""
 
 import os
 from pathlib import Path
@@ -9,19 +16,32 @@ REPO = Path(__file__).resolve().parents[1]
 SHARED_TRACKS = Path(os.environ.get("ADMPCC_SHARED_TRACKS", REPO.parent / "shared" / "tracks"))
 
 
-@pytest.fixture(scope="session")
-def shared_tracks() -> Path:
-    """The folder of real TUM FTM circuits (read there, never copied into the repository)."""
-    if not (SHARED_TRACKS / "Oschersleben.csv").exists():
-        pytest.skip(f"real tracks not found at {SHARED_TRACKS}")
-    return SHARED_TRACKS
+def find_real_track(name: str = "Oschersleben") -> Path | None:
+    """The CSV of the real circuit ``name``, or ``None`` where neither place has it."""
+    from admpcc import tracks
+
+    if (SHARED_TRACKS / f"{name}.csv").is_file():
+        return SHARED_TRACKS / f"{name}.csv"
+    try:
+        return tracks.resolve_track(name)
+    except tracks.TrackNotFoundError:
+        return None
+
+
+def real_track(name: str = "Oschersleben") -> Path:
+    """:func:`find_real_track`, or a skip that says which command enables the test."""
+    path = find_real_track(name)
+    if path is None:
+        pytest.skip(f"real circuit {name} not found: `admpcc tracks fetch {name}` enables this test "
+                    f"(or the TUM FTM folder at {SHARED_TRACKS})")
+    return path
 
 
 @pytest.fixture(scope="session")
-def oschersleben(shared_tracks):
+def oschersleben():
     import admpcc
 
-    return admpcc.Track.from_csv(shared_tracks / "Oschersleben.csv", scale=0.25)
+    return admpcc.Track.from_csv(real_track("Oschersleben"), scale=0.25)
 
 
 @pytest.fixture(scope="session")

@@ -1,6 +1,5 @@
-"""The NumPy competitor of ``benchmarks/bench_sim.py`` integrates the same plant as the Rust core."""
+"""The NumPy competitor of ``admpcc bench sim`` (:mod:`admpcc.bench.sim`) integrates the same plant as the Rust core."""
 
-import importlib.util
 import json
 from pathlib import Path
 
@@ -12,11 +11,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _bench():
-    # benchmarks/ is not a package (and is not shipped), so load the file by path.
-    spec = importlib.util.spec_from_file_location("bench_sim_under_test", ROOT / "benchmarks" / "bench_sim.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    from admpcc.bench import sim
+
+    return sim
 
 
 def test_numpy_plant_matches_rust_batchsim_including_blend_and_saturation():

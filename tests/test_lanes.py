@@ -1,4 +1,4 @@
-"""admpcc.lanes: CasADi's scalar C rewritten to evaluate several inputs at once, against CasADi.
+"""admpcc.mpcc.lanes: CasADi's scalar C rewritten to evaluate several inputs at once, against CasADi.
 
 The MPCC's own lane functions are checked against its compiled derivatives in test_mpcc.py."""
 
@@ -10,7 +10,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from admpcc import lanes
+from admpcc.mpcc import lanes
 
 
 def _toy():

@@ -1,5 +1,5 @@
 """The CasADi vehicle model against an independent numpy transcription of SPEC §1, and the MPCC's
-choice of RK4 sub-steps ``M`` (see ``admpcc.model``)."""
+choice of RK4 sub-steps ``M`` (see ``admpcc.model.twin``)."""
 
 from functools import lru_cache
 
@@ -7,7 +7,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from admpcc.model import DT, M_MPCC, build_model, default_params, eta_from_mu
+from admpcc.defaults import DT, M_MPCC
+from admpcc.model import eta_from_mu
+from admpcc.model.twin import build_model, default_params
 
 P = default_params()
 
@@ -161,7 +163,7 @@ def _model_error(m_sub):
 
 def test_mpcc_substeps_are_the_smallest_stable_ones():
     """M_MPCC adds no growth above 0.5 % per step and stays within 3 %; M_MPCC - 1 is unstable
-    (the numbers are in ``admpcc.model``'s docstring)."""
+    (the numbers are in ``admpcc.model.twin``'s docstring)."""
     err, rho = _model_error(M_MPCC)
     assert err < 0.03 and rho < 0.005, (err, rho)
     _, rho_less = _model_error(M_MPCC - 1)

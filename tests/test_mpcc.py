@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
-from admpcc.model import build_model, eta_from_mu
+from admpcc.model import ReferencePath, eta_from_mu
+from conftest import real_track
+from admpcc.model.twin import build_model
 from admpcc.mpcc import MPCC, MPCCConfig
-from admpcc.mpcc_nlp import NW, NZ
-from admpcc.reference import ReferencePath
+from admpcc.mpcc.formulation import NW, NZ
 
 ETA = eta_from_mu(1.2)
 REPO = Path(__file__).resolve().parents[1]
@@ -158,7 +159,7 @@ def test_stage_derivatives_equal_casadis_own(stadium, fatrop, solver):
 
 @pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
 def test_lanes_give_the_compiled_derivatives(stadium, fatrop, solver):
-    """The library's lanes_jac_g and lanes_hess_l (admpcc.lanes: several stages per vector
+    """The library's lanes_jac_g and lanes_hess_l (admpcc.mpcc.lanes: several stages per vector
     instruction, the P_j Newton iteration's) give the nonzeros of its nlp_jac_g and nlp_hess_l,
     at a perturbed plan with random multipliers."""
     mpcc = fatrop if solver == "fatrop" else MPCC(stadium, MPCCConfig(solver=solver))
@@ -273,10 +274,7 @@ def test_closed_loop_on_the_stadium_crosses_the_lap_line(stadium, fatrop):
 
 
 def _oschersleben():
-    for folder in (REPO / "tracks", REPO.parent / "shared" / "tracks"):
-        if (folder / "Oschersleben.csv").exists():
-            return folder / "Oschersleben.csv"
-    pytest.skip("Oschersleben.csv not found")
+    return real_track("Oschersleben")
 
 
 def test_completes_a_lap_of_oschersleben_quarter_scale():

@@ -15,12 +15,12 @@ import pytest
 
 from admpcc import Sim, SurfaceMap, Track, cli
 from admpcc.controllers import Action
-from admpcc.logging import RaceLogWriter
+from admpcc.model import ETA_GT, VehicleParams
 from admpcc.race import RaceRecorder, summarize
 from admpcc.report import ReportError, Run, load_runs, results_table, write_report
+from admpcc.runlog import RaceLogWriter
 from admpcc.scenarios import load_scenario
 from admpcc.tracks import resolve_track
-from admpcc.vehicle import ETA_GT, VehicleParams
 
 
 def straight_run(folder: Path, controller: str, drive_force: float) -> Path:

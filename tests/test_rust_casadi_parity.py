@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
+from test_model_parity import casadi_step_and_jacobians, random_states
 
 from admpcc import _sim
-from admpcc.model import DT, M_MPCC
-
-from test_model_parity import casadi_step_and_jacobians, random_states
+from admpcc.defaults import DT, M_MPCC
 
 
 @pytest.mark.parametrize("m_sub", [1, M_MPCC, 10])
@@ -24,7 +23,7 @@ def test_rust_and_casadi_steps_and_jacobians_agree(m_sub):
 
 
 def test_rust_and_casadi_dynamics_agree():
-    from admpcc.model import build_model
+    from admpcc.model.twin import build_model
 
     f = build_model().f
     for x, u, eta in random_states(100, seed=12):

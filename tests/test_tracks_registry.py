@@ -1,7 +1,8 @@
 """Track lookup, download and reading (admpcc.tracks), and the project's generated track.
 
-Real TUM tracks are read from ``../shared/tracks`` beside the repository, or from the folder in
-``ADMPCC_SHARED_TRACKS``; tests that need them are skipped when neither exists.
+Real TUM tracks are found as :mod:`conftest` finds them (``../shared/tracks`` beside the
+repository, ``ADMPCC_SHARED_TRACKS``, else ``ADMPCC_TRACK_PATH`` and the download cache); tests
+that need them are skipped, naming the command that enables them, when none has them.
 """
 
 from __future__ import annotations
@@ -19,12 +20,18 @@ import numpy as np
 import pytest
 
 from admpcc import tracks
+from conftest import SHARED_TRACKS as SHARED
+from conftest import find_real_track
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED = Path(os.environ.get("ADMPCC_SHARED_TRACKS", REPO.parent / "shared" / "tracks"))
+OSCHERSLEBEN = find_real_track("Oschersleben")  # before any test points the cache elsewhere
 needs_shared = pytest.mark.skipif(
-    not (SHARED / "Oschersleben.csv").is_file(),
-    reason=f"real tracks not found in {SHARED} (set ADMPCC_SHARED_TRACKS)",
+    OSCHERSLEBEN is None,
+    reason="real circuit Oschersleben not found: `admpcc tracks fetch Oschersleben` enables this test",
+)
+needs_folder = pytest.mark.skipif(
+    not (SHARED / "Zandvoort.csv").is_file(),
+    reason=f"the TUM FTM folder is not at {SHARED} (set ADMPCC_SHARED_TRACKS)",
 )
 
 
@@ -166,12 +173,12 @@ def mirror(tmp_path):
 
 @needs_shared
 def test_fetch_verifies_and_caches(serve, mirror, tmp_path):
-    (mirror / "tracks" / "Oschersleben.csv").write_bytes((SHARED / "Oschersleben.csv").read_bytes())
+    (mirror / "tracks" / "Oschersleben.csv").write_bytes(OSCHERSLEBEN.read_bytes())
     root, requests = serve(mirror)
     url = root + "tracks/"
     path = tracks.fetch_track("Oschersleben", base_url=url)
     assert path == tmp_path / "cache" / "tracks" / "Oschersleben.csv"
-    assert path.read_bytes() == (SHARED / "Oschersleben.csv").read_bytes()
+    assert path.read_bytes() == OSCHERSLEBEN.read_bytes()
     assert hashlib.sha256(path.read_bytes()).hexdigest() == tracks.TUM_SHA256["Oschersleben"]
     assert tracks.resolve_track("Oschersleben") == path
     assert {e.name: e.source for e in tracks.list_tracks()}["Oschersleben"] == "cache"
@@ -179,7 +186,7 @@ def test_fetch_verifies_and_caches(serve, mirror, tmp_path):
     assert requests == ["/tracks/Oschersleben.csv"]  # the verified copy was reused
 
 
-@needs_shared
+@needs_folder
 def test_fetch_uses_env_url_and_explicit_cache_dir(serve, monkeypatch, tmp_path):
     root, _ = serve(SHARED.parent)
     monkeypatch.setenv(tracks.TRACKS_URL_ENV, root + SHARED.name)  # no trailing slash
@@ -190,7 +197,7 @@ def test_fetch_uses_env_url_and_explicit_cache_dir(serve, monkeypatch, tmp_path)
 
 @needs_shared
 def test_fetch_rejects_checksum_mismatch(serve, mirror, tmp_path):
-    data = bytearray((SHARED / "Oschersleben.csv").read_bytes())
+    data = bytearray(OSCHERSLEBEN.read_bytes())
     data[-3] = ord("9") if data[-3] != ord("9") else ord("8")
     (mirror / "tracks" / "Oschersleben.csv").write_bytes(bytes(data))
     root, _ = serve(mirror)
@@ -239,7 +246,7 @@ def test_read_track_csv_names_the_problem(tmp_path, body, problem):
 
 @needs_shared
 def test_read_real_track():
-    xy, w_right, w_left = tracks.read_track_csv(SHARED / "Oschersleben.csv")
+    xy, w_right, w_left = tracks.read_track_csv(OSCHERSLEBEN)
     assert xy.shape == (len(w_right), 2) and len(w_left) == len(w_right) > 100
     length = np.linalg.norm(np.roll(xy, -1, axis=0) - xy, axis=1).sum()
     assert 0.25 * length == pytest.approx(923, abs=5)  # SPEC section 2

@@ -7,30 +7,14 @@ for CasADi.
 from __future__ import annotations
 
 import argparse
-import importlib.util
+import importlib
 import json
-import os
 import sys
 from pathlib import Path
 
-BENCH_ENV = "ADMPCC_BENCHMARKS"
-
-
-def _benchmark_module(name: str):
-    """Loads ``benchmarks/bench_NAME.py`` of the source checkout (benchmarks are not shipped)."""
-    folder = Path(os.environ.get(BENCH_ENV, Path(__file__).resolve().parents[2] / "benchmarks"))
-    path = folder / f"bench_{name}.py"
-    if not path.exists():
-        raise SystemExit(f"admpcc bench {name}: {path} not found; benchmarks run from a source checkout "
-                         f"(or set {BENCH_ENV} to its benchmarks/ folder)")
-    spec = importlib.util.spec_from_file_location(f"admpcc_bench_{name}", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
 
 def _cmd_bench(args) -> int:
-    module = _benchmark_module(args.what)
+    module = importlib.import_module(f"admpcc.bench.{args.what}")
     result = module.run()
     print(json.dumps(result, indent=2) if args.json else module.format_table(result))
     return 0
@@ -71,15 +55,15 @@ def _show_track(args, tracks) -> int:
 
 
 def _cmd_mhe(args) -> int:
-    from . import mhe
+    from .estimation import identification as check
 
-    result = mhe.check(json=args.json)
-    print(json.dumps(result, indent=2) if args.json else mhe.format_check(result))
+    result = check.check(json=args.json)
+    print(json.dumps(result, indent=2) if args.json else check.format_check(result))
     return 0 if result["passed"] else 1
 
 
 def _cmd_diff(args) -> int:
-    from . import diff_check
+    from .diff import check as diff_check
 
     if args.diff_cmd == "check":
         result = diff_check.check(json=args.json)
@@ -97,7 +81,7 @@ def _cmd_race(args) -> int:
 
 
 def _cmd_log(args) -> int:
-    from .logging import export_csv, format_info, read_log
+    from .runlog import export_csv, format_info, read_log
 
     try:
         log = read_log(args.file)
@@ -167,8 +151,10 @@ def build_parser() -> argparse.ArgumentParser:
     dopt.add_argument("--iters", type=int, default=10, help="gradient iterations")
     diff.set_defaults(func=_cmd_diff)
 
-    bench = sub.add_parser("bench", help="benchmarks (from a source checkout)")
-    bench.add_argument("what", choices=["sim", "mpcc", "mhe", "label"])
+    from .bench import NAMES as BENCHMARKS
+
+    bench = sub.add_parser("bench", help="benchmarks (printing ratios measured side by side)")
+    bench.add_argument("what", choices=BENCHMARKS)
     bench.add_argument("--json", action="store_true", help="print the result as JSON")
     bench.set_defaults(func=_cmd_bench)
 

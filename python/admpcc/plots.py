@@ -1,9 +1,9 @@
 """Figures of race logs (PNG, matplotlib's Agg canvas, no pyplot).
 
-Every function takes decoded logs (:class:`admpcc.logging.RaceLog`); the ones that take ``runs``
+Every function takes decoded logs (:class:`admpcc.runlog.RaceLog`); the ones that take ``runs``
 (a list of ``(label, log)``) overlay several races, which is how ``admpcc report`` draws the
 paper's Figs. 3-8 and how :func:`race_plots` draws a single race. Surface zones are shaded with
-the same colours as in Foxglove (:func:`admpcc.logging.mu_colour`).
+the same colours as in Foxglove (:func:`admpcc.runlog.mu_colour`).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from admpcc.logging import RaceLog, TrackGeometry, mu_colour
+from .runlog import RaceLog, TrackGeometry, mu_colour
 
 #: Pacejka parameters of the paper's parameter figures: (column of eta, panel title).
 ETA_PANELS = (("Bf", "front stiffness B_f"), ("Df", "front peak D_f"),

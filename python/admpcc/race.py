@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import SurfaceMap, Sim, Track
+from ._sim import Sim, SurfaceMap, Track
 from .controllers import Action, NotAvailableError, Observation, make_controller
+from .model import VehicleParams, effective_peak_friction
 from .scenarios import Scenario, load_scenario
 from .tracks import resolve_track
-from .vehicle import VehicleParams, effective_peak_friction
 
 
 def build_scenario(args) -> Scenario:
@@ -93,7 +93,7 @@ def run_race(scenario: Scenario, controller_name: str = "mpcc", *, progress: boo
     """Runs one race; returns ``(summary, recorder, sim, surface, track)``.
 
     ``on_step(row)`` is called after every control step. With ``log_path`` the race is streamed
-    to that MCAP file (:mod:`admpcc.logging`); the controller times itself inside ``act``, so
+    to that MCAP file (:mod:`admpcc.runlog`); the controller times itself inside ``act``, so
     logging never counts as compute time.
     """
     params = params or VehicleParams()
@@ -116,7 +116,7 @@ def run_race(scenario: Scenario, controller_name: str = "mpcc", *, progress: boo
 
 
 def _open_log(path, scenario: Scenario, controller_name: str, track, surface, params):
-    from .logging import RaceLogWriter
+    from .runlog import RaceLogWriter
 
     meta = {"controller": controller_name, "scenario": scenario.name, "track": scenario.track,
             "scale": scenario.scale, "laps": scenario.laps, "dt": scenario.dt,
@@ -195,8 +195,8 @@ def main(args) -> int:
         return 2
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(format_summary(summary))
-    from .logging import read_log
     from .plots import race_plots
+    from .runlog import read_log
 
     pngs = race_plots(read_log(out / "run.mcap"), out)
     print(f"wrote {out / 'summary.json'}, {out / 'run.mcap'} and {len(pngs)} plots ({', '.join(p.name for p in pngs)})")

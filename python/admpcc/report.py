@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from admpcc.logging import RaceLog, read_log
+from .runlog import RaceLog, read_log
 
 
 class ReportError(ValueError):
@@ -100,7 +100,7 @@ def _slug(text: str) -> str:
 
 def write_report(folders, out, lap: int | None = None) -> Path:
     """Writes ``out/report.md`` and its figures; returns the markdown's path."""
-    from admpcc.plots import eta_png, speed_png, trajectories_png
+    from .plots import eta_png, speed_png, trajectories_png
 
     runs = load_runs(folders)
     out = Path(out)

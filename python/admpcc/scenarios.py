@@ -27,9 +27,9 @@ A custom scenario is a TOML file; every key is optional except ``track``::
     mu = 0.7
 
     [controller]
-    solver = "ipopt"        # or "fatrop"
+    solver = "ipopt"        # or "fatrop" (default: admpcc.defaults.RACE_SOLVER)
     T_h = 20                # MPCC horizon, stages
-    q = [1.0, 1000.0, 250.0]  # q_c, q_l, q_v
+    q = [2.0, 800.0, 300.0]  # q_c, q_l, q_v (default: admpcc.defaults.Q0)
     [controller.mhe]
     T = 10                  # window length, samples
     c = 0.8                 # forgetting factor
@@ -50,9 +50,9 @@ from pathlib import Path
 from typing import Any
 
 from . import tracks
+from .defaults import DT, MHE_MULTI, MHE_SINGLE, Q0, RACE_SOLVER, SOLVERS, T_H
+from .defaults import MU_GT as DEFAULT_MU
 
-DEFAULT_MU = 1.2
-SOLVERS = ("ipopt", "fatrop")
 #: Peak friction the tyre model is parametrised for (SPEC section 1 uses 0.5 ... 1.3); 2 leaves
 #: room for experiments while catching a percentage typed as a number.
 MU_RANGE = (0.0, 2.0)
@@ -76,18 +76,18 @@ class SurfaceZone:
 class MheSettings:
     """MHE window ``T`` (samples), forgetting factor ``c`` and prior weight ``sigma`` (SPEC 4)."""
 
-    T: int = 10
-    c: float = 0.8
-    sigma: float = 1.0
+    T: int = MHE_SINGLE["T"]
+    c: float = MHE_SINGLE["c"]
+    sigma: float = MHE_SINGLE["sigma"]
 
 
 @dataclass(frozen=True)
 class ControllerSettings:
     """MPCC solver (``ipopt`` or ``fatrop``), horizon ``T_h`` (stages), ``q = (q_c, q_l, q_v)``."""
 
-    solver: str = "ipopt"
-    T_h: int = 20
-    q: tuple[float, float, float] = (1.0, 1000.0, 250.0)
+    solver: str = RACE_SOLVER
+    T_h: int = T_H
+    q: tuple[float, float, float] = Q0
     mhe: MheSettings = field(default_factory=MheSettings)
 
 
@@ -108,7 +108,7 @@ class Scenario:
     zones: tuple[SurfaceZone, ...] = ()
     vx0: float = 10.0
     laps: int = 1
-    dt: float = 0.05
+    dt: float = DT
     controller: ControllerSettings = field(default_factory=ControllerSettings)
     description: str = ""
     source: str = "built-in"
@@ -293,7 +293,7 @@ def parse_scenario(data: dict, name: str, source: str, base_dir: Path | None = N
         zones=zones,
         vx0=_number(where, "vx0", table.get("vx0", 10.0), 0.0, 100.0, lo_open=False),
         laps=_positive_int(where, "laps", table.get("laps", 1)),
-        dt=_positive(where, "dt", table.get("dt", 0.05), hi=1.0),
+        dt=_positive(where, "dt", table.get("dt", DT), hi=1.0),
         controller=_parse_controller(table.get("controller", {}), where),
         description=description,
         source=source,
@@ -329,10 +329,10 @@ def _read_toml(path: Path) -> dict:
 
 # -- built-ins -------------------------------------------------------------------------------------
 
-_PAPER = {"track": "Oschersleben", "scale": 0.25, "half_width": 4.0, "dt": 0.05}
+_PAPER = {"track": "Oschersleben", "scale": 0.25, "half_width": 4.0, "dt": DT}
 # SPEC §4's MHE defaults (T, c, sigma) for one surface and for several.
-_MHE_SINGLE = {"controller": {"mhe": {"T": 10, "c": 0.8, "sigma": 1.0}}}
-_MHE_MULTI = {"controller": {"mhe": {"T": 5, "c": 0.6, "sigma": 0.2}}}
+_MHE_SINGLE = {"controller": {"mhe": dict(MHE_SINGLE)}}
+_MHE_MULTI = {"controller": {"mhe": dict(MHE_MULTI)}}
 
 #: The built-in scenarios as TOML-shaped documents, validated by the same parser as files.
 BUILTIN_SCENARIOS: dict[str, dict] = {

@@ -1,0 +1,9 @@
+"""Benchmarks (``admpcc bench NAME [--json]``), shipped with the package.
+
+Each module has ``run() -> dict`` and ``format_table(result) -> str``: :mod:`.sim` (Rust batch
+rollouts against a vectorised NumPy plant, side by side), :mod:`.mpcc` (per-step solve time
+over a closed-loop lap of the paper track), :mod:`.mhe` (MHE update time per step) and
+:mod:`.label` (seconds per Diff-MPCC label).
+"""
+
+NAMES = ("sim", "mpcc", "mhe", "label")

@@ -1,0 +1,66 @@
+"""The constants of SPEC that several parts of admpcc share, each written once here.
+
+Names from the paper, used across the package:
+
+* ``dt``: the control period (s); ``T_h``: the MPCC's horizon (stages of ``dt``);
+* ``eta = [Dr, Cr, Br, Df, Cf, Bf, Ca]``: the road-surface (Pacejka) parameters,
+  ``eta_gt = eta(1.2)`` the nominal road the paper's MPCC assumes;
+* ``q = (q_c, q_l, q_v)``: the MPCC's contouring, lag and progress weights, ``Q`` the box the
+  Diff-MPCC keeps them in;
+* ``H``: the closed-loop horizon (steps of ``dt``) of the Diff-MPCC's performance cost ``l``;
+* ``(T, c, sigma)``: the MHE's window (samples), forgetting factor and prior weight.
+"""
+
+from __future__ import annotations
+
+from . import _sim
+
+DT = 0.05
+"""Control period, s (SPEC §1)."""
+
+T_H = 20
+"""MPCC horizon, stages (SPEC §3)."""
+
+M_MPCC = 3
+"""RK4 sub-steps per period in the MPCC's model: the smallest count whose discrete model is
+stable over ``vx in [2, 50] m/s``, ``mu in [0.5, 1.3]`` (:mod:`admpcc.model.twin` shows it)."""
+
+MU_GT = 1.2
+"""Peak friction of the nominal road."""
+
+ETA_GT = _sim.eta_from_mu(MU_GT)
+"""``eta_gt = eta(1.2)``, the nominal road's ``eta`` (SPEC §1)."""
+
+Q0 = (1.0, 1000.0, 250.0)
+"""Default MPCC weights ``(q_c, q_l, q_v)`` (SPEC §3), the start ``Q0`` of Algorithm 1."""
+
+Q_LOW = (0.01, 10.0, 10.0)
+Q_HIGH = (100.0, 1e4, 2000.0)
+"""The box ``Q = [Q_LOW, Q_HIGH]`` of the weights (SPEC §5: strictly positive lower bounds),
+wide around ``Q0``."""
+
+H = 100
+"""Closed-loop horizon of the Diff-MPCC's performance cost, steps (SPEC §5)."""
+
+ITERS = 10
+"""Rollouts of Algorithm 1 per label (SPEC §7)."""
+
+W_CONTOUR, W_LAG, W_PROGRESS = 0.01, 1.0, 400.0
+"""The performance cost's stage cost ``l_i = 0.01 e_c^2 + e_l^2 - 400 v`` (SPEC §5)."""
+
+MHE_SINGLE = {"T": 10, "c": 0.8, "sigma": 1.0}
+"""MHE settings ``(T, c, sigma)`` on a single surface (SPEC §4)."""
+
+MHE_MULTI = {"T": 5, "c": 0.6, "sigma": 0.2}
+"""MHE settings on several surfaces (SPEC §4)."""
+
+SOLVERS = ("ipopt", "fatrop")
+"""The MPCC's NLP solvers: IPOPT with MUMPS (the reference) and FATROP (the fast path)."""
+
+SOLVER = "fatrop"
+"""Solver of an :class:`admpcc.mpcc.MPCC` built without one (the fast path; the Diff-MPCC and
+the benchmarks use it)."""
+
+RACE_SOLVER = "ipopt"
+"""Solver of a race whose scenario names none (every built-in scenario): the reference, until
+FATROP laps every circuit that IPOPT laps."""

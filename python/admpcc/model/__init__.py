@@ -1,0 +1,29 @@
+"""The car and the road: vehicle parameters, ``eta``, the CasADi twin and the reference path.
+
+* :mod:`.vehicle`: :class:`VehicleParams` (the paper's car), ``eta(mu)``, tyre friction; the
+  formulas are the Rust core's.
+* :mod:`.twin`: the same model in CasADi (the MPCC's), RK4 over a control period; imported
+  on its own (``from admpcc.model.twin import build_model``) so that ``import admpcc`` does
+  not load CasADi.
+* :mod:`.reference`: the MPCC's centre line on a uniform arc-length grid.
+"""
+
+from ..defaults import ETA_GT
+from .reference import ReferencePath
+from .vehicle import (
+                      ETA_NAMES,
+                      INPUT_NAMES,
+                      NETA,
+                      NU,
+                      NX,
+                      STATE_NAMES,
+                      VehicleParams,
+                      effective_peak_friction,
+                      eta_from_mu,
+                      tyre_friction,
+)
+
+__all__ = [
+    "ETA_GT", "ETA_NAMES", "INPUT_NAMES", "NETA", "NU", "NX", "ReferencePath", "STATE_NAMES",
+    "VehicleParams", "effective_peak_friction", "eta_from_mu", "tyre_friction",
+]

@@ -1,0 +1,72 @@
+"""Settings of the MPCC (SPEC §1 and §3): one frozen dataclass, each field with its default."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..defaults import DT, M_MPCC, Q0, SOLVER, T_H
+
+
+@dataclass(frozen=True)
+class MPCCConfig:
+    """Horizon, weights, limits and solver options of :class:`admpcc.mpcc.MPCC`.
+
+    Actuator limits left at ``None`` are taken from the vehicle parameters (SPEC §1 values when
+    the parameter object has none). Each field's docstring says what it does and why its
+    default is what it is; :mod:`admpcc.mpcc.solver` explains the rows they enter.
+    """
+
+    T_h: int = T_H
+    """Horizon, stages of ``dt`` (SPEC §3: 20)."""
+    dt: float = DT
+    """Control period and stage length, s (SPEC: 0.05)."""
+    M: int = M_MPCC
+    """RK4 sub-steps of the model per stage (3: the smallest stable count, :mod:`admpcc.model.twin`)."""
+    solver: str = SOLVER
+    """``"fatrop"`` (the fast path, default) or ``"ipopt"`` (the reference, with MUMPS)."""
+    q: tuple[float, float, float] = Q0
+    """Weights ``(q_c, q_l, q_v)`` used when :meth:`MPCC.solve` is given none (SPEC §3)."""
+    r_ddelta: float = 10.0
+    """Input weight on the steering rate, per (rad/s)^2."""
+    r_accel: float = 100.0
+    """Input weight on the drive acceleration ``Fa / m``, per (m/s^2)^2: full drive costs about
+    1225 per stage against ``q_v v`` of about 3000, a real trade-off that makes ``q_v`` matter."""
+    v_max: float = 50.0
+    """Upper bound of the progress rate ``v``, m/s."""
+    delta_max: float | None = None
+    """Steering angle limit, rad (default: the vehicle's, 0.4189)."""
+    ddelta_max: float | None = None
+    """Steering rate limit, rad/s (default: the vehicle's, 0.4)."""
+    accel_max: float | None = None
+    """Drive/brake limit ``|Fa| <= accel_max * m``, m/s^2 (default: the vehicle's, 3.5)."""
+    vx_min: float = 2.0
+    """Lowest planned speed, m/s: the model's validity limit (SPEC §1)."""
+    boundary_margin: float = 0.5
+    """Distance kept between the planned centre of mass and the track edge, m (room for the
+    car's body and for the reference's linearisation)."""
+    terminal_speed_limit: bool = True
+    """Hold ``vx`` at stage ``T_h`` under the track's braking-speed profile (soft row)."""
+    profile_factor: float = 0.85
+    """Share of the peak grip and of full braking that the braking-speed profile may use."""
+    terminal_lookahead: float = 0.5
+    """Time, s, over which the terminal edge rows extrapolate the last state's lateral motion."""
+    edge_slack: tuple[float, float] = (1e7, 1e6)
+    """Penalty (linear, quadratic) of the track-edge slack, per m. A linear weight above any
+    multiplier makes the penalty exact: the row gives way only when it cannot be kept; the edge
+    ranks first."""
+    speed_slack: tuple[float, float] = (1e5, 1e4)
+    """Penalty of the terminal speed row's slack, per m/s."""
+    tyre_slack: tuple[float, float] = (1e6, 1e7)
+    """Penalty of the tyre-slip rows' slack, per rad of slip beyond the limit."""
+    slip_factor: float = 1.0
+    """Slip angles are limited to this share of each tyre's peak slip angle."""
+    compiled: bool = True
+    """Generate the NLP's C code, compile it once and cache it (:mod:`admpcc.mpcc.codegen`);
+    ``False`` runs CasADi's virtual machine (no compiler needed, slower; ``P_j`` needs the
+    compiled library)."""
+    max_iter: int = 100
+    """Iteration limit of a solve."""
+    tol: float = 1e-3
+    """Solver tolerance on the scaled problem (1e-4 gives the same laps with more iterations)."""
+    cost_scale: float = 1e-3
+    """Factor on the cost: brings it (about 1e5 per horizon) near unit size for the solvers."""

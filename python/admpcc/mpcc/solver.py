@@ -1,0 +1,311 @@
+"""Model predictive contouring control (MPCC, paper eq. 5, SPEC §3).
+
+Notation: ``T_h`` is the horizon (stages ``0..T_h``), ``theta`` the progress along the centre line
+(arc length, m), ``v`` the progress rate (m/s, the paper's vartheta), ``q = (q_c, q_l, q_v)`` the
+contouring, lag and progress weights and ``eta`` the road-surface parameters of :mod:`admpcc.model`.
+
+Problem, solved every period from the measured ``x_0`` and its projection ``theta_0``::
+
+    min  sum_{i<T_h} [q_c e_c,i^2 + q_l e_l,i^2 - q_v v_i + u_i' R u_i]
+         + q_c e_c,T_h^2 + q_l e_l,T_h^2 + slack penalties
+    s.t. x_{i+1} = x_i + g(x_i, u_i; eta),  theta_{i+1} = theta_i + dt v_i,  0 <= v_i <= v_max,
+         |delta| <= 0.4189, vx >= 2, |ddelta| <= 0.4, |Fa| <= 3.5 m,
+         -(w_left - margin) - s_i <= e_c,i <= (w_right - margin) + s_i   (i >= 1),
+         |alpha_f,i|, |alpha_r,i| <= slip_factor * alpha_peak(eta) + t_i      (i >= 1),
+         terminal viability rows (below), all slacks >= 0.
+
+``e_c > 0`` is right of the centre line. The paper's sum stops at ``T_h - 1``; the errors at
+``x_{T_h}`` are added so that the last input is paid for by the state it produces.
+
+Choices the paper leaves open (all in :class:`admpcc.mpcc.MPCCConfig`):
+
+* Reference path: a per-stage linearisation passed as parameters, computed in numpy around
+  ``theta_bar_i``, the centre-line point nearest to the warm start's position at stage ``i``:
+  ``Xc(theta) ~ Xc(theta_bar) + cos(Phi) (theta - theta_bar)`` (same for ``Yc``),
+  ``Phi = Phi(theta_bar)``. Then ``e_c`` is linear in ``(X, Y)`` and ``e_l`` in
+  ``(X, Y, theta)``, the lap wrap-around is a numpy ``mod``, and the compiled NLP does not depend on
+  the track (interpolants of the exact path inside the NLP would tie the compiled code to one
+  track and make each solve slower, for the same laps).
+* ``R = diag(r_ddelta, r_accel / m^2)`` in SI units, i.e. the drive force is weighted as the
+  acceleration ``Fa / m``, which is also the NLP's variable (good scaling); see
+  ``MPCCConfig.r_accel`` for why its default makes ``q_v`` matter.
+* Track edge: soft, with an exact (linear) plus quadratic penalty ``edge_slack``; ``margin`` is
+  kept free for the car's body and for the linearisation.
+* Tyre slip: soft bounds at the peak ``alpha_peak = tan(pi / (2 C)) / B`` of each axle's magic
+  formula (``tyre_slack``). Past the peak a tyre only loses grip and scrubs; without these rows
+  the plans use full lock as an extra brake (the model has no friction ellipse) and spin or run
+  wide.
+* Terminal viability: a 1 s horizon braking at 3.5 m/s^2 sees 3.5 m/s of speed reduction, far less
+  than a hairpin after a straight needs. Soft rows at ``T_h`` make a plan end in a state that can
+  go on: ``vx_T_h`` under the track's braking-speed profile (``ReferencePath.braking_speed``
+  with ``profile_factor`` of the peak friction of the weaker axle and of full braking), and the
+  edge rows again for the position extrapolated ``terminal_lookahead`` seconds along the lateral
+  velocity, so that no plan ends heading into an edge. Without them the plans brake too late
+  for the hairpins of the paper's track.
+* Solvers: IPOPT with MUMPS (reference) and FATROP (fast path) on the same NLP, stage-wise
+  ``[x_i, theta_i, ddelta_i, Fa_i/m, v_i, s_i, t_i]`` with the dynamics rows of each stage before
+  its path rows and ``x_0`` fixed by equality rows at stage 0, the layout FATROP's manual structure
+  detection needs (:mod:`admpcc.mpcc.formulation`). The NLP's functions are generated as C and
+  compiled once (``compiled``, :mod:`admpcc.mpcc.codegen`); both solvers then evaluate the rows'
+  Jacobian and the Lagrangian's Hessian assembled from per-stage SX derivatives (exact, fewer
+  instructions than CasADi's derivatives of the whole graph). FATROP also keeps its warm start
+  near the solution (``mu_init = 1e-3``, ``bound_push = bound_frac = 1e-5``, barrier decrease
+  factor 0.1), which saves iterations.
+* Failure: a solve that does not report success, or returns non-finite values, is replaced by the
+  previous plan shifted by one stage and counted in ``failures``; the returned input is always
+  finite and within the limits.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..defaults import ETA_GT
+from ..model import NU, NX, ReferencePath
+from ..model.twin import build_model, default_params
+from . import lanes
+from .codegen import compiled_library
+from .formulation import NEND, NREF, NW, NZ, StageNLP
+from .settings import MPCCConfig
+
+
+def _clamp(value: float, bound: float) -> float:
+    """``value`` limited to ``[-bound, bound]``, 0 if it is not a number."""
+    return min(max(float(value), -bound), bound) if value == value else 0.0
+
+
+@dataclass
+class MPCCResult:
+    """One solve: first input, plan, and solver report (``failures`` counts since ``reset``)."""
+
+    u0: np.ndarray
+    v0: float
+    x_pred: np.ndarray
+    theta_pred: np.ndarray
+    ref_xy: np.ndarray
+    status: str
+    solve_time_s: float
+    iterations: int
+    success: bool
+    failures: int
+
+
+@dataclass
+class _Plan:
+    z: np.ndarray  # (T_h+1, NZ) stage states
+    w: np.ndarray  # (T_h, NW) stage inputs
+    end: np.ndarray  # (NEND,) slacks of stage T_h
+
+
+class MPCC:
+    """The MPCC of eq. 5, built once per track and configuration and solved many times."""
+
+    def __init__(self, ref: ReferencePath, config: MPCCConfig = MPCCConfig(), params=None):
+        self.ref = ref
+        self.config = config
+        self.params = default_params() if params is None else params
+        spec = {"delta_max": 0.4189, "ddelta_max": 0.4, "accel_max": 3.5}
+        self.limits = {k: getattr(config, k) if getattr(config, k) is not None
+                       else getattr(self.params, k, v) for k, v in spec.items()}
+        self._model = build_model(self.params, config.dt, config.M)
+        self._speed_profiles: dict[tuple[float, float], np.ndarray] = {}
+        self._stage_starts = np.arange(config.T_h + 1) * (NZ + NW)  # in the packed variables
+        self._build()
+        self.failures = 0
+        self._plan: _Plan | None = None
+        self._multipliers = None  # (lam_x, lam_g) of the last successful solve
+        self._fresh = False  # True while the plan is reset's guess, not yet shifted
+
+    # -- NLP ----------------------------------------------------------------------------------
+    def _build(self) -> None:
+        c, n = self.config, self.config.T_h
+        stages = StageNLP(c, self.params, self._model.step)
+        self._lbg, self._ubg = stages.lbg, stages.ubg
+        self._row_offsets = np.cumsum([0] + stages.ng)  # first row of g of each stage
+        self._lbx, self._ubx = self._variable_bounds()
+        self._weights = np.array([c.r_ddelta, c.r_accel, *c.edge_slack, *c.speed_slack,
+                                  *c.tyre_slack])
+        self._nlp = {"x": stages.x, "p": stages.p, "f": stages.f, "g": stages.g}
+        opts = {"print_time": False, "calc_lam_p": False}
+        self._library = None
+        if c.solver == "fatrop":
+            opts.update(structure_detection="manual", N=n, nx=[NZ] * (n + 1),
+                        nu=[NW] * n + [NEND], ng=stages.path_rows,
+                        # Warm-start settings: see the module docstring.
+                        fatrop={"print_level": 0, "max_iter": c.max_iter, "tol": c.tol,
+                                "mu_init": 1e-3, "bound_push": 1e-5, "bound_frac": 1e-5,
+                                "mu_linear_decrease_factor": 0.1})
+        elif c.solver == "ipopt":
+            opts["ipopt"] = {"print_level": 0, "sb": "yes", "max_iter": c.max_iter,
+                             "tol": c.tol, "linear_solver": "mumps"}
+        else:
+            raise ValueError(f"unknown solver {c.solver!r}")
+        solver = ca.nlpsol("mpcc", c.solver, self._nlp, {**opts, "expand": not c.compiled})
+        if c.compiled:
+            own = {k: solver.get_function(k) for k in ("nlp_jac_g", "nlp_hess_l")}
+            faster = stages.derivative_functions(own)
+            simd = lanes.source(stages, faster["nlp_jac_g"], faster["nlp_hess_l"])
+            self._library = compiled_library(solver, faster, simd)
+            solver = ca.nlpsol("mpcc", c.solver, self._library, opts)
+        self._solver = solver
+
+    def _variable_bounds(self):
+        c, n, lim = self.config, self.config.T_h, self.limits
+        lz, uz = np.full(NZ, -np.inf), np.full(NZ, np.inf)
+        lz[3], lz[6], uz[6] = c.vx_min, -lim["delta_max"], lim["delta_max"]
+        lw = np.array([-lim["ddelta_max"], -lim["accel_max"], 0.0, 0.0, 0.0])
+        uw = np.array([lim["ddelta_max"], lim["accel_max"], c.v_max, np.inf, np.inf])
+        free = np.full(NZ, np.inf)  # x_0 is fixed by equality rows, not by bounds
+        lbx = [-free, lw] + [lz, lw] * (n - 1) + [lz, np.zeros(NEND)]
+        ubx = [free, uw] + [uz, uw] * (n - 1) + [uz, np.full(NEND, np.inf)]
+        return np.concatenate(lbx), np.concatenate(ubx)
+
+    def _terminal_speed_limit(self, theta: float, eta: np.ndarray) -> float:
+        c = self.config
+        if not c.terminal_speed_limit:
+            return c.v_max
+        # Weaker axle's peak friction; the drive gain Ca scales the braking force.
+        key = (round(float(min(eta[0], eta[3])), 3), round(float(eta[6]), 3))
+        if not all(np.isfinite(key)):
+            return np.nan
+        if key not in self._speed_profiles:
+            a_lat = c.profile_factor * key[0] * self.params.g
+            a_brake = c.profile_factor * key[1] * self.limits["accel_max"]
+            self._speed_profiles[key] = self.ref.braking_speed(a_lat, a_brake, c.v_max)
+        return float(self.ref.sample(self._speed_profiles[key], theta))
+
+    # -- warm start ---------------------------------------------------------------------------
+    def reset(self, x0, theta0: float) -> None:
+        """Forget the previous plan; start from a coasting roll-out of ``x0`` along the line."""
+        c, n = self.config, self.config.T_h
+        z, w = np.zeros((n + 1, NZ)), np.zeros((n, NW))
+        z[0, :NX], z[0, NX] = np.asarray(x0, dtype=float), theta0
+        for i in range(n):
+            w[i, 2] = max(z[i, 3], c.vx_min)
+            z[i + 1, :NX] = self._model.step(z[i, :NX], np.zeros(NU), ETA_GT).full().ravel()
+            z[i + 1, 3] = max(z[i + 1, 3], c.vx_min)
+            z[i + 1, NX] = z[i, NX] + c.dt * w[i, 2]
+        self._plan, self._fresh = _Plan(z, w, np.zeros(NEND)), True
+        self.failures = 0
+
+    @staticmethod
+    def _shifted(plan: _Plan) -> _Plan:
+        """The plan one period later: stage ``i`` takes stage ``i + 1``; the new last stage is a
+        linear extrapolation (cheaper than a model call, and the solver corrects it anyway)."""
+        z = np.vstack([plan.z[1:], 2 * plan.z[-1] - plan.z[-2]])
+        w = np.vstack([plan.w[1:], plan.w[-1:]])
+        return _Plan(z, w, plan.end.copy())
+
+    # -- the NLP, for tools built on the same problem ------------------------------------------
+    def nlp(self) -> dict:
+        """The NLP exactly as ``solve`` hands it to the solver (used by :mod:`admpcc.smoothed`).
+
+        ``x, p, f, g``: CasADi MX expressions; ``lbx, ubx, lbg, ubg``: their bounds;
+        ``nlp_f``, ``nlp_grad_f``, ``nlp_jac_g``, ``nlp_hess_l``: the Functions the solver
+        evaluates (compiled when ``config.compiled``, the last two then assembled from the
+        stage derivatives of :mod:`admpcc.mpcc.formulation`); ``library``: the compiled library's path
+        (``None`` unless compiled); ``layout``: indices into ``x`` of the
+        first input ``(ddelta, Fa / m)`` (``x_u0``), the first progress rate (``x_v0``), every
+        stage's progress (``x_theta``) and the stage-0 state (``x_state0``), and into ``p`` of
+        ``x0``, ``theta0``, ``q`` and ``eta`` (``p_x0`` ...); ``stages``: the stage structure
+        (the first variable of each stage and the end, the stage state's size ``NZ``, the rows
+        of ``g`` of each stage's dynamics, component by component, of the stage-0 rows
+        that fix ``x_0, theta_0``, and the first row of each stage and the end).
+        """
+        n, k = self.config.T_h, NZ + NW
+        rows = self._row_offsets
+        layout = {"x_u0": np.array([NZ, NZ + 1]), "x_v0": NZ + 2,
+                  "x_theta": self._stage_starts + NX, "x_state0": np.arange(NX),
+                  "p_x0": np.arange(NX), "p_theta0": NX, "p_q": np.arange(NX + 1, NX + 4),
+                  "p_eta": np.arange(NX + 4, NX + 11),
+                  "stages": {"offsets": np.append(self._stage_starts, n * k + NZ + NEND), "nx": NZ,
+                             "dynamics": (rows[:n, None] + np.arange(NZ)).ravel(),
+                             "initial": rows[0] + NZ + np.arange(NZ), "rows": rows}}
+        functions = {k: self._solver.get_function(k)
+                     for k in ("nlp_f", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")}
+        return {**self._nlp, **functions, "lbx": self._lbx, "ubx": self._ubx, "lbg": self._lbg,
+                "ubg": self._ubg, "layout": layout, "library": self._library}
+
+    def plan_vector(self) -> np.ndarray:
+        """The current plan as packed NLP variables (after ``solve``: its solution, or the
+        shifted previous plan when it failed)."""
+        return self._pack(self._plan)
+
+    def plan_multipliers(self):
+        """``(lam_x, lam_g)`` of the solver at the current plan (CasADi's signs), ``None`` when
+        the last solve failed."""
+        return self._multipliers
+
+    def parameters(self, x0, theta0: float, q, eta, guess: np.ndarray) -> np.ndarray:
+        """The parameter vector ``p`` that ``solve`` uses for ``x0, theta0, q, eta`` and the warm
+        start ``guess`` (packed NLP variables, its progress taken relative to its stage 0)."""
+        guess = np.asarray(guess, dtype=float)
+        stage = self._stage_starts  # first variable of each stage state (X, Y, ..., theta)
+        thbar = guess[stage + NX] + (theta0 - guess[NX])
+        # Linearise at the centre-line points nearest to the warm-start positions: the
+        # warm-start theta itself runs ahead of the car by the lag error, which at the end of the
+        # horizon is about q_v / (2 q_l dt) = 2.5 m with the default weights.
+        thbar[1:] = self.ref.refine(guess[stage[1:]], guess[stage[1:] + 1], thbar[1:])
+        xc, yc, cphi, sphi, wl, wr = self.ref.evaluate(thbar)
+        vlim = self._terminal_speed_limit(thbar[-1], eta)
+        ref = np.column_stack([xc, yc, cphi, sphi, thbar, wl, wr])
+        return np.concatenate([np.asarray(x0, dtype=float), [theta0], np.asarray(q, dtype=float),
+                               np.asarray(eta, dtype=float), self._weights, [vlim], ref.ravel()])
+
+    # -- solve --------------------------------------------------------------------------------
+    def solve(self, x0, theta0: float, q=None, eta=None) -> MPCCResult:
+        """Plan from state ``x0`` at progress ``theta0``; ``q`` and ``eta`` default to SPEC's."""
+        t_start = time.perf_counter()
+        c, m = self.config, self.params.m
+        q = np.asarray(c.q if q is None else q, dtype=float)
+        eta = ETA_GT if eta is None else np.asarray(eta, dtype=float)
+        # Below vx_min the model is not valid (with M_MPCC sub-steps RK4 turns unstable under
+        # 1.35 m/s, see admpcc.model.twin): plan as if the car were at vx_min, which drives it back up.
+        x0 = np.array(x0, dtype=float)
+        x0[3] = max(x0[3], c.vx_min) if x0[3] == x0[3] else x0[3]
+        if self._plan is None:
+            self.reset(x0, theta0)
+        guess = self._plan if self._fresh else self._shifted(self._plan)
+        self._fresh = False
+        # Progress is kept relative to theta0, which makes the lap wrap-around invisible here.
+        guess.z[:, NX] += theta0 - guess.z[0, NX]
+        guess.z[0, :NX] = x0
+        x_guess = self._pack(guess)
+        p = self.parameters(x0, theta0, q, eta, x_guess)
+        ref_xy = p[-(c.T_h + 1) * NREF:].reshape(c.T_h + 1, NREF)[:, :2]
+        if np.all(np.isfinite(p)):
+            sol = self._solver(x0=x_guess, p=p, lbx=self._lbx, ubx=self._ubx,
+                               lbg=self._lbg, ubg=self._ubg)
+            stats, sol_x = self._solver.stats(), sol["x"].full().ravel()
+        else:  # a NaN measurement or estimate: not worth a solver call
+            stats, sol_x = {"return_status": "non-finite parameters"}, np.full(1, np.nan)
+        success = bool(stats.get("success", False)) and bool(np.all(np.isfinite(sol_x)))
+        if success:
+            self._plan = self._unpack(sol_x)
+            self._multipliers = (sol["lam_x"].full().ravel(), sol["lam_g"].full().ravel())
+        else:
+            self.failures += 1
+            self._plan, self._multipliers = guess, None  # the shifted previous plan
+        plan, lim = self._plan, self.limits
+        u0 = np.array([_clamp(plan.w[0, 0], lim["ddelta_max"]),
+                       m * _clamp(plan.w[0, 1], lim["accel_max"])])
+        return MPCCResult(
+            u0=u0, v0=float(plan.w[0, 2]), x_pred=plan.z[:, :NX].copy(),
+            theta_pred=plan.z[:, NX].copy(), ref_xy=ref_xy,
+            status=str(stats.get("return_status", "unknown")),
+            solve_time_s=time.perf_counter() - t_start,
+            iterations=int(stats.get("iter_count", -1)), success=success, failures=self.failures)
+
+    def _pack(self, plan: _Plan) -> np.ndarray:
+        n = self.config.T_h
+        body = np.concatenate([plan.z[:n], plan.w], axis=1).ravel()
+        return np.concatenate([body, plan.z[n], plan.end])
+
+    def _unpack(self, v: np.ndarray) -> _Plan:
+        n, k = self.config.T_h, self.config.T_h * (NZ + NW)
+        body = v[:k].reshape(n, NZ + NW)
+        return _Plan(np.vstack([body[:, :NZ], v[k:k + NZ]]), body[:, NZ:], v[k + NZ:])
