@@ -152,6 +152,9 @@ def build_parser() -> argparse.ArgumentParser:
     diff.set_defaults(func=_cmd_diff)
 
     from .bench import NAMES as BENCHMARKS
+    from .labels.cli import add_parser as add_labels
+
+    add_labels(sub)
 
     bench = sub.add_parser("bench", help="benchmarks (printing ratios measured side by side)")
     bench.add_argument("what", choices=BENCHMARKS)

@@ -47,8 +47,12 @@ class RaceRecorder:
     def __init__(self):
         self.rows: list[dict] = []
 
-    def record(self, info: dict, action: Action, mu_true: float, eta_true: np.ndarray, t: float) -> None:
-        self.rows.append({"time": t, "info": info, "action": action, "mu_true": mu_true, "eta_true": eta_true})
+    def record(self, info: dict, action: Action, mu_true: float, eta_true: np.ndarray, t: float,
+               obs: Observation | None = None) -> None:
+        """One control step: the plant's ``info`` after it, the controller's ``action``, the true
+        surface under the car during it, the time after it and the ``obs`` the action answered."""
+        self.rows.append({"time": t, "info": info, "action": action, "mu_true": mu_true, "eta_true": eta_true,
+                          "obs": obs})
 
 
 def summarize(scenario: Scenario, controller_name: str, sim: Sim, surface: SurfaceMap,
@@ -89,8 +93,11 @@ def summarize(scenario: Scenario, controller_name: str, sim: Sim, surface: Surfa
 
 
 def run_race(scenario: Scenario, controller_name: str = "mpcc", *, progress: bool = True,
-             params: VehicleParams | None = None, on_step=None, log_path=None):
+             params: VehicleParams | None = None, on_step=None, log_path=None, controller_factory=None):
     """Runs one race; returns ``(summary, recorder, sim, surface, track)``.
+
+    ``controller_factory(track)``: builds the :class:`admpcc.controllers.Controller` for the
+    scenario's track (its ``name`` is reported) instead of ``controller_name``'s registry entry.
 
     ``on_step(row)`` is called after every control step. With ``log_path`` the race is streamed
     to that MCAP file (:mod:`admpcc.runlog`); the controller times itself inside ``act``, so
@@ -101,7 +108,11 @@ def run_race(scenario: Scenario, controller_name: str = "mpcc", *, progress: boo
     surface = SurfaceMap(scenario.mu, list(scenario.zones_m(track.length)))
     sim = Sim(track, surface, x0=track.start_state(0.0, scenario.vx0), theta0=0.0, params=params,
               dt=scenario.dt, half_width=scenario.half_width)
-    controller = make_controller(controller_name, track, scenario, params)
+    if controller_factory is None:
+        controller = make_controller(controller_name, track, scenario, params)
+    else:
+        controller = controller_factory(track)
+        controller_name = controller.name
     rec = RaceRecorder()
     log = None if log_path is None else _open_log(log_path, scenario, controller_name, track, surface, params)
     try:
@@ -138,7 +149,7 @@ def _drive(scenario: Scenario, controller, sim: Sim, rec: RaceRecorder, desc: st
         action = controller.act(obs)
         mu_true, eta_true = sim.mu, sim.eta
         info = sim.step(action.u)
-        rec.record(info, action, mu_true, eta_true, sim.time)
+        rec.record(info, action, mu_true, eta_true, sim.time, obs)
         if log is not None:
             log.write_step(rec.rows[-1])
         if on_step is not None:
