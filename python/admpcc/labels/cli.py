@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
-from ..defaults import H, ITERS, SOLVER, SOLVERS
+from ..defaults import ITERS, SOLVER, SOLVERS, H
 
 
 def add_parser(sub) -> None:

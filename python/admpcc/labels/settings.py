@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..defaults import H, ITERS, Q0, Q_HIGH, Q_LOW, SOLVER, SOLVERS
+from ..defaults import ITERS, Q0, Q_HIGH, Q_LOW, SOLVER, SOLVERS, H
 from ..diff import GAMMA0
 from ..provenance import stable_hash
 from ..smoothed import EPS1, EPS2
