@@ -1,7 +1,7 @@
 """Diff-MPCC labels for PaIML (SPEC §7): states from closed-loop laps, Algorithm 1 at each.
 
-* :mod:`.collect`: the states (``admpcc labels collect``).
-* :mod:`.generate`: the labels, resumable, on any executor (``admpcc labels generate``, ``info``).
+* :mod:`.states`: the states (``admpcc labels collect``).
+* :mod:`.pipeline`: the labels, resumable, on any executor (``admpcc labels generate``, ``info``).
 * :mod:`.task`: one label and its validation on the real closed loop.
 * :mod:`.executors`: serial, a local Dask cluster, an existing one, SLURM.
 * :mod:`.store`, :mod:`.schema`, :mod:`.settings`: the set on disk, its columns, its settings.
@@ -12,8 +12,8 @@ import CasADi or Dask.
 
 import importlib
 
-_EXPORTS = {"PAPER_MUS": "collect", "collect": "collect", "read_states": "collect", "generate": "generate",
-            "info": "generate", "LabelError": "settings", "LabelSettings": "settings"}
+_EXPORTS = {"PAPER_MUS": "states", "collect": "states", "read_states": "states", "generate": "pipeline",
+            "info": "pipeline", "LabelError": "settings", "LabelSettings": "settings"}
 __all__ = sorted(_EXPORTS)
 
 

@@ -41,8 +41,8 @@ def add_parser(sub) -> None:
 
 
 def main(args) -> int:
-    from .collect import PAPER_MUS, collect, format_collect
-    from .generate import generate, info
+    from .states import PAPER_MUS, collect, format_collect
+    from .pipeline import generate, info
     from .settings import LabelError, LabelSettings
 
     try:

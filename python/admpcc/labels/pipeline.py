@@ -1,6 +1,6 @@
 """``admpcc labels generate``: Algorithm 1 at every planned state, resumable, on any executor.
 
-The plan is every ``stride``-th state of a states folder (:mod:`admpcc.labels.collect`), the
+The plan is every ``stride``-th state of a states folder (:mod:`admpcc.labels.states`), the
 first ``limit`` of them. Rows are written as they finish, in part files that appear atomically
 (:mod:`admpcc.labels.store`), every ``part_rows`` rows or ``part_seconds`` seconds, and when the
 run ends or is interrupted. Running the same command again skips the ids already done; a label
@@ -17,7 +17,7 @@ import time
 
 from ..provenance import code_version, machine, now
 from ..tracks import read_track_csv, resolve_track
-from .collect import read_states
+from .states import read_states
 from .executors import TaskError, make_executor
 from .settings import LabelError, LabelSettings, problem_spec, settings_hash
 from .store import LabelStore

@@ -112,7 +112,7 @@ def read_states(states_dir) -> tuple[dict, "pa.Table"]:
 
     folder = Path(states_dir)
     manifest_path, states_path = folder / MANIFEST_FILE, folder / STATES_FILE
-    for path in (manifest_path, states_path):
+    for path in (states_path, manifest_path):
         if not path.is_file():
             raise LabelError(f"{path}: not found (make it with `admpcc labels collect --out {folder}`)")
     try:
