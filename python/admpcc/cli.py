@@ -1,4 +1,5 @@
-"""The ``admpcc`` command line: ``race``, ``tracks``, ``bench``, ``log``, ``report``.
+"""The ``admpcc`` command line: ``race``, ``tracks``, ``mhe``, ``diff``, ``labels``, ``paiml``, ``bench``,
+``log``, ``report``.
 
 Each sub-command imports what it needs only when it runs, so ``admpcc tracks list`` does not pay
 for CasADi.
@@ -112,6 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     race = sub.add_parser("race", help="closed-loop race of one controller on a scenario")
     race.add_argument("--controller", default="mpcc", choices=["mpcc", "a-mpcc", "diff-mpcc", "ad-mpcc"])
+    race.add_argument("--model", help="PaIML model folder of diff-mpcc and ad-mpcc (default: the shipped one)")
     race.add_argument("--scenario", default="quick", help="built-in name (quick, kart-multi, single-surface, multi-surface) or a TOML file")
     race.add_argument("--track", help="track name or CSV path (overrides the scenario's)")
     race.add_argument("--scale", type=float, help="track scale (overrides the scenario's)")
@@ -153,8 +155,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .bench import NAMES as BENCHMARKS
     from .labels.cli import add_parser as add_labels
+    from .paiml.cli import add_parser as add_paiml
 
     add_labels(sub)
+    add_paiml(sub)
 
     bench = sub.add_parser("bench", help="benchmarks (printing ratios measured side by side)")
     bench.add_argument("what", choices=BENCHMARKS)

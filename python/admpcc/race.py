@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ._sim import Sim, SurfaceMap, Track
-from .controllers import Action, NotAvailableError, Observation, make_controller
+from .controllers import Action, Observation, make_controller
 from .model import VehicleParams, effective_peak_friction
 from .scenarios import Scenario, load_scenario
 from .tracks import resolve_track
@@ -36,8 +36,9 @@ def build_scenario(args) -> Scenario:
         if args.laps < 1:
             raise ValueError(f"--laps must be >= 1, got {args.laps}")
         changes["laps"] = args.laps
-    if args.solver:
-        changes["controller"] = dataclasses.replace(s.controller, solver=args.solver)
+    controller = {k: v for k, v in (("solver", args.solver), ("model", getattr(args, "model", None))) if v}
+    if controller:
+        changes["controller"] = dataclasses.replace(s.controller, **controller)
     return dataclasses.replace(s, **changes)
 
 
@@ -87,9 +88,19 @@ def summarize(scenario: Scenario, controller_name: str, sim: Sim, surface: Surfa
         "compute_ms": {"mean": stat(np.mean), "median": stat(np.median),
                        "p99": stat(lambda a: np.percentile(a, 99)), "max": stat(np.max)},
         "solver_failures": int(sum(not r["action"].solver_ok for r in rows)),
+        "counts": _counts(rows),
         "steps": len(rows),
         "surface_zones": zones,
     }
+
+
+def _counts(rows) -> dict:
+    """The controller's ``Action.counts`` added up over the run."""
+    total: dict[str, int] = {}
+    for r in rows:
+        for k, v in r["action"].counts.items():
+            total[k] = total.get(k, 0) + int(v)
+    return total
 
 
 def run_race(scenario: Scenario, controller_name: str = "mpcc", *, progress: bool = True,
@@ -184,6 +195,7 @@ def format_summary(s: dict) -> str:
         f"p99 {num(s['compute_ms']['p99'], '{:.2f}')}, max {num(s['compute_ms']['max'], '{:.2f}')}",
         f"solver failures   {s['solver_failures']} of {s['steps']} steps",
     ]
+    lines += [f"{k.replace('_', ' '):<17} {v} of {s['steps']} steps" for k, v in s.get("counts", {}).items()]
     for z in s["surface_zones"]:
         lines.append(f"zone {z['start_m']:.0f}-{z['end_m']:.0f} m   mu {z['mu_true']:.2f}, controller's estimate "
                      f"{num(z['mu_est_mean'])}")
@@ -198,9 +210,6 @@ def main(args) -> int:
         scenario = build_scenario(args)
         out.mkdir(parents=True, exist_ok=True)
         summary, *_ = run_race(scenario, args.controller, progress=not args.quiet, log_path=out / "run.mcap")
-    except NotAvailableError as e:
-        print(f"admpcc race: {e}", file=sys.stderr)
-        return 2
     except (LookupError, ValueError, OSError) as e:
         print(f"admpcc race: {e}", file=sys.stderr)
         return 2

@@ -30,6 +30,8 @@ A custom scenario is a TOML file; every key is optional except ``track``::
     solver = "ipopt"        # or "fatrop" (default: admpcc.defaults.RACE_SOLVER)
     T_h = 20                # MPCC horizon, stages
     q = [2.0, 800.0, 300.0]  # q_c, q_l, q_v (default: admpcc.defaults.Q0)
+    model = "models/mine"   # PaIML model folder of diff-mpcc and ad-mpcc (default: the shipped one)
+    q_period = 1            # control steps between two predictions of q
     [controller.mhe]
     T = 10                  # window length, samples
     c = 0.8                 # forgetting factor
@@ -83,12 +85,17 @@ class MheSettings:
 
 @dataclass(frozen=True)
 class ControllerSettings:
-    """MPCC solver (``ipopt`` or ``fatrop``), horizon ``T_h`` (stages), ``q = (q_c, q_l, q_v)``."""
+    """MPCC solver (``ipopt`` or ``fatrop``), horizon ``T_h`` (stages), ``q = (q_c, q_l, q_v)``
+    (the fixed weights of ``mpcc`` and ``a-mpcc``), the MHE's settings, and for the learned
+    controllers the PaIML ``model`` folder (``None``: the shipped one) and ``q_period``, the
+    control steps between two predictions of ``q``."""
 
     solver: str = RACE_SOLVER
     T_h: int = T_H
     q: tuple[float, float, float] = Q0
     mhe: MheSettings = field(default_factory=MheSettings)
+    model: str | None = None
+    q_period: int = 1
 
 
 @dataclass(frozen=True)
@@ -232,8 +239,8 @@ def parse_surface(
     return mu, tuple(zones)
 
 
-def _parse_controller(data: Any, where: str) -> ControllerSettings:
-    table = _table(where, "controller", data, {"solver", "T_h", "q", "mhe"})
+def _parse_controller(data: Any, where: str, base_dir: Path | None = None) -> ControllerSettings:
+    table = _table(where, "controller", data, {"solver", "T_h", "q", "mhe", "model", "q_period"})
     default = ControllerSettings()
     solver = table.get("solver", default.solver)
     if solver not in SOLVERS:
@@ -244,7 +251,14 @@ def _parse_controller(data: Any, where: str) -> ControllerSettings:
         message = f"must be a list of 3 numbers [q_c, q_l, q_v], got {q!r}"
         raise _fail(where, "controller.q", message)
     mhe = _table(where, "controller.mhe", table.get("mhe", {}), {"T", "c", "sigma"})
+    model = table.get("model")
+    if model is not None and (not isinstance(model, str) or not model.strip()):
+        raise _fail(where, "controller.model", f"must be a model folder, got {model!r}")
+    if model is not None and base_dir is not None:
+        model = str((base_dir / Path(model).expanduser()).resolve())
     return ControllerSettings(
+        model=model,
+        q_period=_positive_int(where, "controller.q_period", table.get("q_period", 1)),
         solver=solver,
         T_h=_positive_int(where, "controller.T_h", table.get("T_h", default.T_h)),
         q=tuple(_positive(where, f"controller.q[{i}]", v) for i, v in enumerate(q)),
@@ -294,7 +308,7 @@ def parse_scenario(data: dict, name: str, source: str, base_dir: Path | None = N
         vx0=_number(where, "vx0", table.get("vx0", 10.0), 0.0, 100.0, lo_open=False),
         laps=_positive_int(where, "laps", table.get("laps", 1)),
         dt=_positive(where, "dt", table.get("dt", DT), hi=1.0),
-        controller=_parse_controller(table.get("controller", {}), where),
+        controller=_parse_controller(table.get("controller", {}), where, base_dir),
         description=description,
         source=source,
     )

@@ -3,7 +3,8 @@
 Each module has ``run() -> dict`` and ``format_table(result) -> str``: :mod:`.sim` (Rust batch
 rollouts against a vectorised NumPy plant, side by side), :mod:`.mpcc` (per-step solve time
 over a closed-loop lap of the paper track), :mod:`.mhe` (MHE update time per step) and
-:mod:`.label` (seconds per Diff-MPCC label).
+:mod:`.label` (seconds per Diff-MPCC label), :mod:`.labels` (labels per second, serial
+against a local Dask cluster), :mod:`.paiml` (one prediction of the three weights).
 """
 
-NAMES = ("sim", "mpcc", "mhe", "label")
+NAMES = ("sim", "mpcc", "mhe", "label", "labels", "paiml")

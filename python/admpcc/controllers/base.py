@@ -1,15 +1,21 @@
 """What a controller sees and returns, and the interface every controller has.
 
 A controller sees an :class:`Observation` (what the car's sensors and the lap counter give) and
-returns an :class:`Action`: the input for the plant and what it used, for the logs.
+returns an :class:`Action`: the input for the plant and what it used, for the logs. The paper's
+four controllers are one loop (:class:`MPCCLoop`: the MPCC solved each period with an ``eta``
+and a ``q``) with different sources of ``eta`` (fixed or the MHE's) and ``q`` (fixed or PaIML's).
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
+
+from ..defaults import DT, Q0, SOLVER, T_H
+from ..model import VehicleParams
 
 
 @dataclass(frozen=True)
@@ -28,7 +34,8 @@ class Observation:
 class Action:
     """``u`` for the plant; ``eta`` and ``q`` the controller used; ``plan_xy`` and ``ref_xy`` its
     predicted and reference paths; ``timings_ms`` each part of the step; ``solver_ok`` False when
-    the MPCC failed and the shifted previous plan was used."""
+    the MPCC failed and the shifted previous plan was used; ``counts`` events of the step that the
+    race summary adds up (e.g. ``paiml_clamped``)."""
 
     u: np.ndarray
     eta: np.ndarray
@@ -38,10 +45,7 @@ class Action:
     solver_ok: bool
     status: str
     timings_ms: dict[str, float] = field(default_factory=dict)
-
-
-class NotAvailableError(RuntimeError):
-    """A controller whose issue has not landed yet."""
+    counts: dict[str, int] = field(default_factory=dict)
 
 
 class Controller(Protocol):
@@ -58,4 +62,43 @@ class Controller(Protocol):
 
     def act(self, obs: Observation) -> Action:
         """The input for the next control period, with what was used to find it."""
+
+
+class MPCCLoop:
+    """The MPCC of a track, solved every period: what every controller here shares.
+
+    ``solver``, ``T_h``, ``dt``, ``q`` (the fixed weights, where the controller has them),
+    ``params`` and ``half_width`` (the track's corridor, default: the CSV's widths) configure the
+    :class:`admpcc.mpcc.MPCC`.
+    """
+
+    name = "mpcc"
+
+    def __init__(self, track, *, solver: str = SOLVER, T_h: int = T_H, dt: float = DT, q=Q0,
+                 params: VehicleParams | None = None, half_width: float | None = None):
+        from ..model import ReferencePath
+        from ..mpcc import MPCC, MPCCConfig
+
+        self.params = params or VehicleParams()
+        self.q = np.asarray(q, dtype=float)
+        ref = ReferencePath.from_export(track.export(), half_width=half_width)
+        self.mpcc = MPCC(ref, MPCCConfig(T_h=T_h, dt=dt, solver=solver, q=tuple(self.q)), self.params)
+
+    @property
+    def failures(self) -> int:
+        return self.mpcc.failures
+
+    def reset(self, obs: Observation) -> None:
+        self.mpcc.reset(obs.state, obs.theta)
+
+    def solve(self, obs: Observation, eta, q, started: float, timings_ms: dict, counts=None) -> Action:
+        """The MPCC at ``obs`` with ``eta`` and ``q``, as the step's :class:`Action`;
+        ``started`` is when the step began (``time.perf_counter``), ``timings_ms`` its parts so far."""
+        t0 = time.perf_counter()
+        res = self.mpcc.solve(obs.state, obs.theta, q, eta)
+        t1 = time.perf_counter()
+        timings = {**timings_ms, "mpcc": 1e3 * (t1 - t0), "total": 1e3 * (t1 - started)}
+        return Action(u=res.u0, eta=np.asarray(eta, dtype=float), q=np.asarray(q, dtype=float),
+                      plan_xy=res.x_pred[:, :2], ref_xy=res.ref_xy, solver_ok=res.success, status=res.status,
+                      timings_ms=timings, counts=counts or {})
 

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from ..model import VehicleParams
+from .ad_mpcc import ADMPCCController
 from .ampcc import AMPCCController
-from .base import NotAvailableError
+from .diff_mpcc import DiffMPCCController
 from .mpcc import MPCCController
 
-CONTROLLERS = ("mpcc", "a-mpcc", "diff-mpcc", "ad-mpcc")
+CONTROLLERS = {"mpcc": MPCCController, "a-mpcc": AMPCCController, "diff-mpcc": DiffMPCCController,
+               "ad-mpcc": ADMPCCController}
+"""Every controller by its name (the command line's ``--controller``)."""
 
 
 def make_controller(name: str, track, scenario, params: VehicleParams | None = None):
@@ -15,11 +18,10 @@ def make_controller(name: str, track, scenario, params: VehicleParams | None = N
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")
     c = scenario.controller
-    if name == "mpcc":
-        return MPCCController(track, solver=c.solver, T_h=c.T_h, dt=scenario.dt, q=c.q, params=params,
-                              half_width=scenario.half_width)
-    if name == "a-mpcc":
-        return AMPCCController(track, solver=c.solver, T_h=c.T_h, dt=scenario.dt, q=c.q, mhe_T=c.mhe.T,
-                               mhe_c=c.mhe.c, mhe_sigma=c.mhe.sigma, params=params,
-                               half_width=scenario.half_width)
-    raise NotAvailableError(f"controller {name!r} is not available yet (implemented so far: 'mpcc', 'a-mpcc')")
+    settings = {"solver": c.solver, "T_h": c.T_h, "dt": scenario.dt, "q": c.q, "params": params,
+                "half_width": scenario.half_width}
+    if name in ("a-mpcc", "ad-mpcc"):
+        settings.update(mhe_T=c.mhe.T, mhe_c=c.mhe.c, mhe_sigma=c.mhe.sigma)
+    if name in ("diff-mpcc", "ad-mpcc"):
+        settings.update(model=c.model, q_period=c.q_period)
+    return CONTROLLERS[name](track, **settings)

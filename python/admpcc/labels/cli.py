@@ -41,9 +41,9 @@ def add_parser(sub) -> None:
 
 
 def main(args) -> int:
-    from .states import PAPER_MUS, collect, format_collect
     from .pipeline import generate, info
     from .settings import LabelError, LabelSettings
+    from .states import PAPER_MUS, collect, format_collect
 
     try:
         if args.labels_cmd == "collect":

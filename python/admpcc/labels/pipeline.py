@@ -17,9 +17,9 @@ import time
 
 from ..provenance import code_version, machine, now
 from ..tracks import read_track_csv, resolve_track
-from .states import read_states
 from .executors import TaskError, make_executor
 from .settings import LabelError, LabelSettings, problem_spec, settings_hash
+from .states import read_states
 from .store import LabelStore
 from .task import label
 

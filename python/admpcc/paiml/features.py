@@ -21,3 +21,6 @@ def paper_features(x, theta: float, eta, params=None) -> np.ndarray:
     """The paper's features of state ``x`` at progress ``theta`` under road ``eta``."""
     mu_f, mu_r = tyre_friction(x, eta, params)
     return np.array([mu_r, mu_f, float(x[3]), float(x[4]), float(theta)])
+
+FEATURE_SETS = {"paper": PAPER_FEATURES}
+"""The feature sets a model may name in its sidecar, by name."""
