@@ -49,3 +49,24 @@ def kart():
     import admpcc
 
     return admpcc.Track.from_csv(REPO / "tracks" / "kart.csv")
+
+
+@pytest.fixture(scope="session")
+def small_states(tmp_path_factory):
+    """About ten states of the project's kart track at two frictions (``admpcc labels collect``)."""
+    from admpcc.labels import collect
+
+    out = tmp_path_factory.mktemp("states")
+    manifest = collect(out, "quick", mus=(0.8, 1.2), every=240, progress=False)
+    assert 8 <= manifest["rows"] <= 14
+    return out
+
+
+@pytest.fixture(scope="session")
+def small_labels(small_states, tmp_path_factory):
+    """Their labels with a small setting (``H = 10``, 2 rollouts), made in process."""
+    from admpcc.labels import LabelSettings, generate
+
+    out = tmp_path_factory.mktemp("labels")
+    generate(small_states, out, settings=LabelSettings(H=10, iters=2), progress=False)
+    return out

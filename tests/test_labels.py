@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from admpcc.labels import LabelError, LabelSettings, collect, generate, info
+from admpcc.labels import LabelError, LabelSettings, generate, info
 from admpcc.labels.executors import slurm_cluster
 from admpcc.labels.store import LabelStore
 
@@ -21,19 +21,13 @@ SMALL = LabelSettings(H=10, iters=2)
 
 
 @pytest.fixture(scope="module")
-def states(tmp_path_factory):
-    """About ten states of the project's kart track at two frictions."""
-    out = tmp_path_factory.mktemp("states")
-    manifest = collect(out, "quick", mus=(0.8, 1.2), every=240, progress=False)
-    assert 8 <= manifest["rows"] <= 14
-    return out
+def states(small_states):
+    return small_states
 
 
 @pytest.fixture(scope="module")
-def serial_set(states, tmp_path_factory):
-    out = tmp_path_factory.mktemp("serial")
-    generate(states, out, settings=SMALL, progress=False)
-    return out
+def serial_set(small_labels):
+    return small_labels
 
 
 @pytest.fixture(scope="module")

@@ -11,10 +11,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
+from conftest import real_track
 from scipy.interpolate import CubicSpline
 
 from admpcc.model import ReferencePath, eta_from_mu
-from conftest import real_track
 from admpcc.model.twin import build_model
 from admpcc.mpcc import MPCC, MPCCConfig
 from admpcc.mpcc.formulation import NW, NZ

@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from admpcc import tracks
 from conftest import SHARED_TRACKS as SHARED
 from conftest import find_real_track
+
+from admpcc import tracks
 
 REPO = Path(__file__).resolve().parents[1]
 OSCHERSLEBEN = find_real_track("Oschersleben")  # before any test points the cache elsewhere
