@@ -3,7 +3,7 @@
 * :mod:`.states`: the states (``admpcc labels collect``).
 * :mod:`.pipeline`: the labels, resumable, on any executor (``admpcc labels generate``, ``info``).
 * :mod:`.task`: one label and its validation on the real closed loop.
-* :mod:`.executors`: serial, a local Dask cluster, an existing one, SLURM.
+* the executors (serial, a local Dask cluster, an existing one, SLURM) are :mod:`admpcc.executors`.
 * :mod:`.store`, :mod:`.schema`, :mod:`.settings`: the set on disk, its columns, its settings.
 
 The names below load their modules on first use, so that the command line's parser does not

@@ -15,9 +15,9 @@ import dataclasses
 import sys
 import time
 
+from ..executors import ExecutorError, TaskError, make_executor
 from ..provenance import code_version, machine, now
 from ..tracks import read_track_csv, resolve_track
-from .executors import TaskError, make_executor
 from .settings import LabelError, LabelSettings, problem_spec, settings_hash
 from .states import read_states
 from .store import LabelStore
@@ -69,7 +69,10 @@ def generate(states_dir, out, *, settings: LabelSettings = LabelSettings(), stri
     try:
         done = store.done_ids()
         todo = [s for s in todo_all if s["id"] not in done]
-        runner = make_executor(executor, workers, scheduler, slurm)
+        try:
+            runner = make_executor(executor, workers, scheduler, slurm)
+        except ExecutorError as e:
+            raise LabelError(str(e)) from None
         try:
             manifest = old or {"kind": "admpcc labels", "settings": dataclasses.asdict(settings),
                                "settings_hash": digest, "states": {"path": str(states_dir),

@@ -1,4 +1,5 @@
-"""Where the labels are computed: in process, on a local Dask cluster, an existing one, or SLURM.
+"""Where independent tasks run (labels, races): in process, on a local Dask cluster, an existing
+one, or SLURM.
 
 Every executor runs ``fn(item, *shared)`` for each ``(key, item)`` and yields ``(key, result)``
 as results arrive, in any order, with at most ``in_flight`` tasks submitted at a time. ``fn``
@@ -24,13 +25,15 @@ import os
 import tomllib
 from pathlib import Path
 
-from .settings import LabelError
-
 EXECUTORS = ("serial", "dask")
 _SINGLE_THREAD = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
                   "OMP_WAIT_POLICY": "passive"}
 SLURM_KEYS = {"cores", "memory", "walltime", "queue", "account", "job_script_prologue", "maximum_jobs",
               "python", "local_directory", "job_extra_directives", "host"}
+
+
+class ExecutorError(ValueError):
+    """An executor that cannot be made as asked: the message says why."""
 
 
 class TaskError(RuntimeError):
@@ -70,7 +73,7 @@ class DaskExecutor:
             try:
                 self.client = Client(scheduler, timeout=connect_timeout)
             except (OSError, TimeoutError) as e:
-                raise LabelError(f"cannot reach the Dask scheduler at {scheduler}: {e}") from None
+                raise ExecutorError(f"cannot reach the Dask scheduler at {scheduler}: {e}") from None
             self.description = f"dask scheduler {scheduler}"
         elif slurm is not None:
             self._cluster = slurm_cluster(slurm)
@@ -121,11 +124,11 @@ def make_executor(kind: str = "serial", workers: int | None = None, scheduler: s
                   slurm=None):
     """The executor ``kind`` (``serial`` or ``dask``); a scheduler address or a SLURM file implies Dask."""
     if kind not in EXECUTORS:
-        raise LabelError(f"unknown executor {kind!r}; choose one of {', '.join(EXECUTORS)}")
+        raise ExecutorError(f"unknown executor {kind!r}; choose one of {', '.join(EXECUTORS)}")
     if kind == "serial" and (scheduler or slurm):
-        raise LabelError("--scheduler and --slurm need --executor dask")
+        raise ExecutorError("--scheduler and --slurm need --executor dask")
     if workers is not None and workers < 1:
-        raise LabelError(f"--workers must be >= 1, got {workers}")
+        raise ExecutorError(f"--workers must be >= 1, got {workers}")
     return SerialExecutor() if kind == "serial" else DaskExecutor(workers, scheduler, slurm)
 
 
@@ -134,17 +137,17 @@ def _slurm_table(path) -> dict:
         with open(path, "rb") as f:
             table = tomllib.load(f).get("slurm")
     except FileNotFoundError:
-        raise LabelError(f"{path}: SLURM settings file not found") from None
+        raise ExecutorError(f"{path}: SLURM settings file not found") from None
     except tomllib.TOMLDecodeError as e:
-        raise LabelError(f"{path}: not valid TOML: {e}") from None
+        raise ExecutorError(f"{path}: not valid TOML: {e}") from None
     if not isinstance(table, dict):
-        raise LabelError(f"{path}: needs a [slurm] table")
+        raise ExecutorError(f"{path}: needs a [slurm] table")
     unknown = sorted(set(table) - SLURM_KEYS)
     if unknown:
-        raise LabelError(f"{path}: unknown key slurm.{unknown[0]} (allowed: {', '.join(sorted(SLURM_KEYS))})")
+        raise ExecutorError(f"{path}: unknown key slurm.{unknown[0]} (allowed: {', '.join(sorted(SLURM_KEYS))})")
     for key in ("cores", "memory", "walltime"):
         if key not in table:
-            raise LabelError(f"{path}: slurm.{key} is missing")
+            raise ExecutorError(f"{path}: slurm.{key} is missing")
     return table
 
 

@@ -1,0 +1,13 @@
+"""Reproducing the paper (``admpcc reproduce``): Tables I and II, the figures, and how robust each
+controller is to other surface layouts.
+
+* :mod:`.paper`: the paper's numbers and ratios.
+* :mod:`.plan`: the races (and the seeded layouts of the robustness table).
+* :mod:`.runner`: the races on an executor, resumable.
+* :mod:`.tables`, :mod:`.analysis`: tables and the written analysis from the summaries.
+* :mod:`.pipeline`: :func:`reproduce`, which ties them into ``report.md``.
+"""
+
+from .pipeline import reproduce
+
+__all__ = ["reproduce"]

@@ -1,0 +1,76 @@
+"""The written analysis of a reproduction: which of the paper's conclusions hold here, from the
+numbers of the tables (no number in it is typed by hand)."""
+
+from __future__ import annotations
+
+from . import paper
+
+
+def _by(rows, solver):
+    return {r["controller"]: r for r in rows if r["solver"] == solver}
+
+
+def _fmt(v, digits=3):
+    return "-" if v is None else f"{v:.{digits}f}"
+
+
+def single_surface(rows: list[dict], solvers) -> list[str]:
+    out = []
+    for solver in solvers:
+        t = _by(rows, solver)
+        if "mpcc" not in t:
+            continue
+        base = t["mpcc"]
+        lines = [f"**Single surface, {solver}.** MPCC "
+                 + ("crashed" if base["crashed"] else f"laps in {_fmt(base['lap_s'], 2)} s (mean offset {_fmt(base['offset_m'])} m)")
+                 + "."]
+        for c in ("a-mpcc", "diff-mpcc", "ad-mpcc"):
+            r = t.get(c)
+            if r is None:
+                continue
+            if r["crashed"]:
+                lines.append(f"{c} crashed at {r['crash_m']:.0f} m.")
+                continue
+            want = paper.ratio(paper.TABLE_I, c, "lap_s")
+            faster = r["lap_ratio"] is not None and r["lap_ratio"] < 1.0
+            lines.append(f"{c}: lap / MPCC {_fmt(r['lap_ratio'])} (paper {_fmt(want)}), offset / MPCC "
+                         f"{_fmt(r['offset_ratio'])} (paper {_fmt(paper.ratio(paper.TABLE_I, c, 'offset_m'))})"
+                         + ("" if c == "a-mpcc" else f": {'faster' if faster else 'not faster'} than MPCC") + ".")
+        learned = [t[c] for c in ("diff-mpcc", "ad-mpcc") if c in t]
+        if learned:
+            holds = all(not r["crashed"] and r["lap_ratio"] is not None and r["lap_ratio"] < 1.0 for r in learned)
+            lines.append("The paper's conclusion that the learned weights lap faster than the fixed ones "
+                         + ("**holds** here." if holds else "**does not hold** here."))
+        out.append(" ".join(lines))
+    return out
+
+
+def multi_surface(rows: list[dict], solvers) -> list[str]:
+    out = []
+    for solver in solvers:
+        t = _by(rows, solver)
+        done = [c for c in paper.CONTROLLERS if c in t and not t[c]["crashed"]]
+        crashed = [f"{c} at {t[c]['crash_m']:.0f} m" for c in paper.CONTROLLERS if c in t and t[c]["crashed"]]
+        same = set(done) == {"ad-mpcc"}
+        out.append(f"**Multi surface, {solver}.** Completed: {', '.join(done) or 'none'}; crashed: "
+                   f"{', '.join(crashed) or 'none'}. The paper's outcome (only AD-MPCC completes) "
+                   + ("**is reproduced**." if same else "**is not reproduced**."))
+    return out
+
+
+def robustness(rows: list[dict]) -> list[str]:
+    if not rows:
+        return []
+    best = max(rows, key=lambda r: r["completion_rate"])
+    parts = [f"{r['controller']} ({r['solver']}) {r['completed']}/{r['variants']}" for r in rows]
+    ad = [r for r in rows if r["controller"] == "ad-mpcc"]
+    others = [r for r in rows if r["controller"] != "ad-mpcc"]
+    verdict = ""
+    if ad and others:
+        lead = min(r["completion_rate"] for r in ad) >= max(r["completion_rate"] for r in others)
+        verdict = (" AD-MPCC completes at least as many variants as every other controller with every solver, "
+                   "so the paper's multi-surface conclusion **carries over** to other layouts."
+                   if lead else " AD-MPCC does **not** complete the most variants with every solver, so the "
+                   "paper's multi-surface conclusion does not carry over to other layouts as it stands.")
+    return [f"**Robustness.** Completion over the seeded layouts: {'; '.join(parts)}. Most completions: "
+            f"{best['controller']} ({best['solver']}).{verdict}"]

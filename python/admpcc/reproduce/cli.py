@@ -1,0 +1,42 @@
+"""``admpcc reproduce``."""
+
+from __future__ import annotations
+
+import sys
+
+
+def add_parser(sub) -> None:
+    r = sub.add_parser("reproduce", help="the paper's Tables I and II, its figures and a robustness table")
+    r.add_argument("--out", default="runs/reproduce", help="folder for the races, tables, figures and report.md")
+    r.add_argument("--laps", type=int, help="laps of Table I (default 10; --quick: 1)")
+    r.add_argument("--solver", choices=["fatrop", "ipopt", "both"], default="both")
+    r.add_argument("--variants", type=int, help="robustness layouts (default 20; --quick: 2)")
+    r.add_argument("--seed", type=int, default=0, help="seed of the first robustness layout")
+    r.add_argument("--executor", default="dask", help="dask (default: a local cluster) or serial")
+    r.add_argument("--workers", type=int, help="local Dask workers (default: one per core)")
+    r.add_argument("--scheduler", help="address of a running Dask scheduler")
+    r.add_argument("--slurm", help="TOML file with a [slurm] table")
+    r.add_argument("--model", help="PaIML model folder (default: the shipped one)")
+    r.add_argument("--quick", action="store_true", help="1 lap and 2 layouts: a first look in a few minutes")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=main)
+
+
+def main(args) -> int:
+    from ..executors import ExecutorError
+    from .pipeline import QUICK, reproduce
+
+    laps = args.laps or (QUICK["laps"] if args.quick else 10)
+    variants = args.variants if args.variants is not None else (QUICK["variants"] if args.quick else 20)
+    solvers = ("fatrop", "ipopt") if args.solver == "both" else (args.solver,)
+    if laps < 1 or variants < 0:
+        print(f"admpcc reproduce: --laps must be >= 1 and --variants >= 0, got {laps} and {variants}", file=sys.stderr)
+        return 2
+    try:
+        path = reproduce(args.out, laps, solvers, variants, args.seed, args.executor, args.workers, args.scheduler,
+                         args.slurm, model=args.model, progress=not args.quiet)
+    except (ExecutorError, LookupError, ValueError, OSError) as e:
+        print(f"admpcc reproduce: {e}", file=sys.stderr)
+        return 2
+    print(path)
+    return 0

@@ -1,0 +1,105 @@
+"""The reproduction's tables, as rows (CSV) and Markdown, computed from the races' summaries."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from . import paper
+
+TABLE_COLUMNS = ("controller", "solver", "completed_laps", "laps", "crashed", "crash_m", "lap_s", "vx", "offset_m",
+                 "max_offset_m", "compute_mean_ms", "compute_median_ms", "compute_p99_ms", "solver_failures", "steps",
+                 "lap_ratio", "offset_ratio", "paper_lap_s", "paper_offset_m", "paper_lap_ratio", "paper_offset_ratio")
+ROBUST_COLUMNS = ("controller", "solver", "variants", "completed", "completion_rate", "mean_lap_s_completed",
+                  "crash_m")
+
+
+def _row(summary: dict, paper_table: dict) -> dict:
+    c, ms = summary["controller"], summary["compute_ms"]
+    ref = paper_table.get(c) or {}
+    return {"controller": c, "solver": summary["solver"], "completed_laps": summary["completed_laps"],
+            "laps": summary["laps_requested"], "crashed": summary["crashed"], "crash_m": summary["crash_progress_m"],
+            "lap_s": summary["avg_lap_time_s"], "vx": summary["avg_vx_mps"], "offset_m": summary["avg_lateral_offset_m"],
+            "max_offset_m": summary["max_lateral_offset_m"], "compute_mean_ms": ms["mean"],
+            "compute_median_ms": ms["median"], "compute_p99_ms": ms["p99"],
+            "solver_failures": summary["solver_failures"], "steps": summary["steps"],
+            "paper_lap_s": ref.get("lap_s"), "paper_offset_m": ref.get("offset_m"),
+            "paper_lap_ratio": paper.ratio(paper_table, c, "lap_s"),
+            "paper_offset_ratio": paper.ratio(paper_table, c, "offset_m")}
+
+
+def table_rows(summaries: list[dict], paper_table: dict) -> list[dict]:
+    """One row per race, with its lap time and offset over the same solver's MPCC (finished
+    races only) beside the paper's."""
+    rows = [_row(s, paper_table) for s in summaries]
+    base = {r["solver"]: r for r in rows if r["controller"] == "mpcc" and not r["crashed"]}
+    for r in rows:
+        b = base.get(r["solver"])
+        for key, ref in (("lap_ratio", "lap_s"), ("offset_ratio", "offset_m")):
+            r[key] = r[ref] / b[ref] if b and not r["crashed"] and r[ref] is not None and b[ref] else None
+    order = {c: i for i, c in enumerate(paper.CONTROLLERS)}
+    return sorted(rows, key=lambda r: (r["solver"], order.get(r["controller"], 99)))
+
+
+def robustness_rows(summaries: list[dict]) -> list[dict]:
+    """Per controller and solver: variants raced, completion rate, mean lap time of the
+    completed, and where the others crashed (``variant:metres``)."""
+    groups: dict = {}
+    for s in summaries:
+        groups.setdefault((s["controller"], s["solver"]), []).append(s)
+    order = {c: i for i, c in enumerate(paper.CONTROLLERS)}
+    rows = []
+    for (c, solver), group in sorted(groups.items(), key=lambda kv: (kv[0][1], order.get(kv[0][0], 99))):
+        done = [s for s in group if not s["crashed"] and s["completed_laps"] >= s["laps_requested"]]
+        crashes = sorted((s["spec"]["variant"], s["crash_progress_m"]) for s in group if s["crashed"])
+        rows.append({"controller": c, "solver": solver, "variants": len(group), "completed": len(done),
+                     "completion_rate": len(done) / len(group),
+                     "mean_lap_s_completed": float(np.mean([s["avg_lap_time_s"] for s in done])) if done else None,
+                     "crash_m": " ".join(f"{v}:{m:.0f}" for v, m in crashes)})
+    return rows
+
+
+def write_csv(rows: list[dict], columns, path) -> Path:
+    path = Path(path)
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(columns))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: "" if r.get(k) is None else r[k] for k in columns})
+    return path
+
+
+def _cell(v, digits: int = 2) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    return f"{v:.{digits}f}" if isinstance(v, float) else str(v)
+
+
+def markdown_table(rows: list[dict]) -> str:
+    """Table I or II as Markdown: our numbers, then the paper's and the ratios beside them."""
+    head = ("| controller | solver | laps | crash at | lap [s] | mean vx [m/s] | mean / max offset [m] | "
+            "compute mean / median / p99 [ms] | failures | lap / MPCC (paper) | offset / MPCC (paper) | paper lap [s] |")
+    lines = [head, "|---|---|" + "---:|" * 10]
+    for r in rows:
+        crash = f"{r['crash_m']:.0f} m" if r["crashed"] else "-"
+        paper_lap = "crashed" if r["paper_lap_s"] is None and r["paper_offset_m"] is None else _cell(r["paper_lap_s"])
+        lines.append(
+            f"| {r['controller']} | {r['solver']} | {r['completed_laps']}/{r['laps']} | {crash} | {_cell(r['lap_s'])} | "
+            f"{_cell(r['vx'], 3)} | {_cell(r['offset_m'], 3)} / {_cell(r['max_offset_m'], 2)} | "
+            f"{_cell(r['compute_mean_ms'])} / {_cell(r['compute_median_ms'])} / {_cell(r['compute_p99_ms'])} | "
+            f"{r['solver_failures']} | {_cell(r['lap_ratio'], 3)} ({_cell(r['paper_lap_ratio'], 3)}) | "
+            f"{_cell(r['offset_ratio'], 3)} ({_cell(r['paper_offset_ratio'], 3)}) | {paper_lap} |")
+    return "\n".join(lines)
+
+
+def markdown_robustness(rows: list[dict]) -> str:
+    lines = ["| controller | solver | completed | rate | mean lap of the completed [s] | crashes (variant:m) |",
+             "|---|---|---:|---:|---:|---|"]
+    for r in rows:
+        lines.append(f"| {r['controller']} | {r['solver']} | {r['completed']}/{r['variants']} | "
+                     f"{100 * r['completion_rate']:.0f} % | {_cell(r['mean_lap_s_completed'])} | {r['crash_m'] or '-'} |")
+    return "\n".join(lines)

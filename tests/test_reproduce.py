@@ -1,0 +1,72 @@
+"""admpcc reproduce on a tiny setting: both tables and the robustness table, with the expected
+columns, and their numbers equal to the races' summary.json."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from admpcc.paiml.train import train
+from admpcc.reproduce import reproduce
+from admpcc.reproduce.plan import ZONE_MU, zone_layout
+from admpcc.reproduce.tables import ROBUST_COLUMNS, TABLE_COLUMNS
+
+
+@pytest.fixture(scope="module")
+def report(small_labels, tmp_path_factory):
+    model = tmp_path_factory.mktemp("model")
+    train([small_labels], model, trees=20, depth=3, include_invalid=True)
+    out = tmp_path_factory.mktemp("reproduce")
+    path = reproduce(out, laps=1, solvers=("fatrop",), variants=1, executor="serial", single="quick",
+                     multi="kart-multi", controllers=("mpcc", "ad-mpcc"), model=str(model), progress=False)
+    return out, path
+
+
+def _csv(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def test_tables_have_the_expected_columns_and_the_races_numbers(report):
+    out, path = report
+    text = path.read_text()
+    for heading in ("## Table I", "## Table II", "## Robustness"):
+        assert heading in text
+    for name, columns, n in (("table1.csv", TABLE_COLUMNS, 2), ("table2.csv", TABLE_COLUMNS, 2),
+                             ("robustness.csv", ROBUST_COLUMNS, 2)):
+        rows = _csv(out / name)
+        assert tuple(rows[0]) == columns and len(rows) == n
+    for table, name in (("I", "table1.csv"), ("II", "table2.csv")):
+        for row in _csv(out / name):
+            s = json.loads((out / "runs" / f"{table}-fatrop-{row['controller']}" / "summary.json").read_text())
+            assert float(row["vx"]) == s["avg_vx_mps"] and float(row["offset_m"]) == s["avg_lateral_offset_m"]
+            assert float(row["compute_p99_ms"]) == s["compute_ms"]["p99"]
+            assert int(row["steps"]) == s["steps"] and int(row["completed_laps"]) == s["completed_laps"]
+            assert (row["lap_s"] == "") == (s["avg_lap_time_s"] is None)
+    for row in _csv(out / "robustness.csv"):
+        s = json.loads((out / "runs" / f"robust000-fatrop-{row['controller']}" / "summary.json").read_text())
+        assert int(row["completed"]) == int(not s["crashed"]) and int(row["variants"]) == 1
+    assert "table1-fatrop-trajectories.png" in text and (out / "table1-fatrop-trajectories.png").is_file()
+
+
+def test_a_second_run_reuses_the_finished_races(report):
+    out, path = report
+    before = {p: p.stat().st_mtime_ns for p in (out / "runs").glob("*/summary.json")}
+    from admpcc.reproduce.runner import run_spec
+
+    key = "I-fatrop-mpcc"
+    spec = json.loads((out / "runs" / key / "summary.json").read_text())["spec"]
+    run_spec(spec, str(out))
+    assert (out / "runs" / key / "summary.json").stat().st_mtime_ns == before[out / "runs" / key / "summary.json"]
+
+
+def test_zone_layouts_are_seeded_and_valid():
+    rng = np.random.default_rng
+    assert zone_layout(900.0, rng(3)) == zone_layout(900.0, rng(3))
+    for seed in range(50):
+        zones = zone_layout(900.0, rng(seed))
+        assert 1 <= len(zones) <= 3
+        for (a, b, mu), nxt in zip(zones, zones[1:] + ((None, None, None),)):
+            assert 0 <= a < b < 900.0 and ZONE_MU[0] <= mu <= ZONE_MU[1]
+            assert nxt[0] is None or nxt[0] >= b + 29.9
