@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from admpcc.executors import ExecutorError, slurm_cluster
 from admpcc.labels import LabelError, LabelSettings, generate, info
-from admpcc.labels.executors import slurm_cluster
 from admpcc.labels.store import LabelStore
 
 SMALL = LabelSettings(H=10, iters=2)
@@ -166,10 +166,10 @@ def test_slurm_job_script_from_toml(tmp_path):
         assert line in script
     assert "--nworkers 4" in script and "--nthreads 1" in script
     conf.write_text('[slurm]\ncores = 4\nmemory = "8GB"\n')
-    with pytest.raises(LabelError, match="slurm.walltime is missing"):
+    with pytest.raises(ExecutorError, match="slurm.walltime is missing"):
         slurm_cluster(conf)
     conf.write_text('[slurm]\ncores = 4\nmemory = "8GB"\nwalltime = "1:00:00"\ngpus = 1\n')
-    with pytest.raises(LabelError, match="unknown key slurm.gpus"):
+    with pytest.raises(ExecutorError, match="unknown key slurm.gpus"):
         slurm_cluster(conf)
 
 
