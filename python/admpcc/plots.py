@@ -1,4 +1,4 @@
-"""Figures of race logs (PNG, matplotlib's Agg canvas, no pyplot).
+"""Figures of race logs and of label sets (PNG, matplotlib's Agg canvas, no pyplot).
 
 Every function takes decoded logs (:class:`admpcc.runlog.RaceLog`); the ones that take ``runs``
 (a list of ``(label, log)``) overlay several races, which is how ``admpcc report`` draws the
@@ -251,4 +251,31 @@ def compute_png(runs, path, title: str = "") -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title or (_title(runs[0][1]) if len(runs) == 1 else "compute time per step"))
+    return _save(fig, path)
+
+
+def labels_png(rows: list[dict], path, title: str = "") -> Path:
+    """Diff-MPCC labels: each weight of the best ``q`` over ``theta``, a colour per friction;
+    labels that failed their validation (:mod:`admpcc.labels.task`) hollow."""
+    mus = sorted({r["mu"] for r in rows})
+    fig = _figure(10, 7.5)
+    axes = fig.subplots(3, 1, sharex=True)
+    cmap = __import__("matplotlib").colormaps["viridis"]
+    for ax, (name, caption) in zip(axes, Q_PANELS):
+        key = "q_" + name[2:]
+        for k, mu in enumerate(mus):
+            colour = cmap(k / max(1, len(mus) - 1))
+            for valid, face in ((True, colour), (False, "none")):
+                pts = [(r["theta"], r[key]) for r in rows if r["mu"] == mu and r["status"] == "ok" and bool(r["valid"]) == valid]
+                if pts:
+                    th, q = zip(*pts)
+                    ax.scatter(th, q, s=7, facecolors=face, edgecolors=colour, lw=0.6,
+                               label=f"mu {mu:g}" if valid else None)
+        ax.set_yscale("log")
+        ax.set_title(caption, fontsize=10)
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=len(mus), loc="upper center", bbox_to_anchor=(0.5, 1.35))
+    axes[-1].set_xlabel("theta [m]")
+    fig.suptitle(title)
     return _save(fig, path)

@@ -1,4 +1,4 @@
-"""``admpcc labels collect | generate | info``."""
+"""``admpcc labels collect | generate | info | plot``."""
 
 from __future__ import annotations
 
@@ -34,6 +34,9 @@ def add_parser(sub) -> None:
     g.add_argument("--slurm", help="TOML file with a [slurm] table: run on SLURM through dask-jobqueue")
     g.add_argument("--part-rows", type=int, default=25, help="rows per part file")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
+    f = lsub.add_parser("plot", help="the labels' q over theta per friction, as a PNG")
+    f.add_argument("labels")
+    f.add_argument("--out", required=True, help="PNG path")
     i = lsub.add_parser("info", help="rows, failures, frictions, time of a label set")
     i.add_argument("labels")
     i.add_argument("--json", action="store_true")
@@ -56,6 +59,15 @@ def main(args) -> int:
             result = generate(args.states, args.out, settings=settings, stride=args.stride, limit=args.limit,
                               executor=args.executor, workers=args.workers, scheduler=args.scheduler,
                               slurm=args.slurm, part_rows=args.part_rows, progress=not args.quiet)
+        elif args.labels_cmd == "plot":
+            from ..plots import labels_png
+            from .store import LabelStore
+
+            table = LabelStore(args.labels).table()
+            if table is None:
+                raise LabelError(f"{args.labels}: no labels yet")
+            print(labels_png(table.to_pylist(), args.out, title=f"Diff-MPCC labels: {args.labels}"))
+            return 0
         else:
             result = info(args.labels)
     except (LabelError, LookupError, ValueError, OSError) as e:

@@ -12,8 +12,10 @@ anything is written.
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 import time
+from pathlib import Path
 
 from ..executors import ExecutorError, TaskError, make_executor
 from ..provenance import code_version, machine, now
@@ -75,10 +77,12 @@ def generate(states_dir, out, *, settings: LabelSettings = LabelSettings(), stri
             raise LabelError(str(e)) from None
         try:
             manifest = old or {"kind": "admpcc labels", "settings": dataclasses.asdict(settings),
-                               "settings_hash": digest, "states": {"path": str(states_dir),
+                               "settings_hash": digest, "states": {"path": None,
                                                                    "settings_hash": states_manifest["settings_hash"],
                                                                    "scenario": states_manifest["scenario"]},
                                "runs": []}
+            # Relative to the label set, so that a clone elsewhere reads where its states are.
+            manifest["states"]["path"] = os.path.relpath(Path(states_dir).resolve(), store.path.resolve())
             manifest["plan"] = {"stride": stride, "limit": limit, "ids": [s["id"] for s in todo_all]}
             store.write_manifest(manifest)
             run = {"started": now(), "code_version": code_version(), "machine": machine(),
