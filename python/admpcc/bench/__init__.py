@@ -4,7 +4,8 @@ Each module has ``run() -> dict`` and ``format_table(result) -> str``: :mod:`.si
 rollouts against a vectorised NumPy plant, side by side), :mod:`.mpcc` (per-step solve time
 over a closed-loop lap of the paper track), :mod:`.mhe` (MHE update time per step) and
 :mod:`.label` (seconds per Diff-MPCC label), :mod:`.labels` (labels per second, serial
-against a local Dask cluster), :mod:`.paiml` (one prediction of the three weights).
+against a local Dask cluster), :mod:`.paiml` (one prediction of the three weights), :mod:`.env`
+(steps per second and creation time of the Gymnasium environments).
 """
 
-NAMES = ("sim", "mpcc", "mhe", "label", "labels", "paiml")
+NAMES = ("sim", "mpcc", "mhe", "label", "labels", "paiml", "env")

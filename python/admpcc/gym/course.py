@@ -24,7 +24,7 @@ __all__ = ["Course", "load_course", "make_surface"]
 class Course:
     """A circuit: ``track`` (the Rust spline), ``length`` (m), ``half_width`` (m, or None for
     the CSV's widths), ``reference`` (its centre line on a uniform grid) and ``kappa`` (the
-    signed curvature, 1/m, positive to the left, on the same grid)."""
+    signed curvature, 1/m, positive to the left, on the same grid: ``theta_k = k L / n``)."""
 
     def __init__(self, track: Track, half_width: float | None = None):
         self.track = track
@@ -33,6 +33,16 @@ class Course:
         self._export = track.export()
         self.reference = ReferencePath.from_export(self._export, half_width=half_width)
         self.kappa = np.asarray(self._export["kappa"], dtype=float)
+        self._dkappa = np.diff(self.kappa, append=self.kappa[:1])  # to the next grid point, over the start
+        self._ds = self.length / self.kappa.size
+
+    def curvature_ahead(self, theta: np.ndarray, distances: np.ndarray) -> np.ndarray:
+        """Curvature (N, len(distances)), 1/m, at ``theta + distances`` for progress ``theta``
+        (N,): linear between the grid's points, over the start line into the next lap."""
+        s = (theta[:, None] + distances) * (1.0 / self._ds)
+        cell = np.floor(s)
+        i = cell.astype(np.intp) % self.kappa.size
+        return self.kappa[i] + (s - cell) * self._dkappa[i]
 
     def start_states(self, theta0, vx0) -> np.ndarray:
         """States (n, 7) on the centre line at progress ``theta0`` (m), heading along it at
@@ -62,6 +72,12 @@ def load_course(spec: str | os.PathLike | Track, scale: float, half_width: float
     return Course(track, half_width)
 
 
-def make_surface(spec: float | SurfaceMap) -> SurfaceMap:
-    """A :class:`admpcc.SurfaceMap`: the one given, or one peak friction everywhere."""
-    return spec if isinstance(spec, SurfaceMap) else SurfaceMap(float(spec), [])
+def make_surface(spec: float | SurfaceMap, course: Course, where: str) -> SurfaceMap:
+    """A :class:`admpcc.SurfaceMap` for ``course``: the one given, or one peak friction
+    everywhere; a zone that ends beyond the lap is a ``ValueError`` naming ``where``."""
+    surface = spec if isinstance(spec, SurfaceMap) else SurfaceMap(float(spec), [])
+    for start, end, _ in surface.zones:
+        if end > course.length:
+            raise ValueError(f"{where}: surface zone [{start:g}, {end:g}) m ends beyond the track length "
+                             f"{course.length:.3f} m")
+    return surface

@@ -52,28 +52,26 @@ class RaceEnv(gym.Env):
         s = self.settings
         self.metadata = {**self.metadata, "render_fps": round(1.0 / s.dt)}
         self.course = load_course(s.track, s.scale, s.half_width, "RaceSettings.track")
-        self.surface = make_surface(s.surface)
+        self.surface = make_surface(s.surface, self.course, "RaceSettings.surface")
         self.observation_space = observation_space(s.preview, self.params)
         self.action_space = action_space()
         self._preview = np.asarray(s.preview)
         self._renderer = Renderer(s.render_size) if render_mode else None
-        self._sim = None
+        self._sim, self._episode_surface = None, None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
         s, opts = self.settings, parse_options(options)
+        super().reset(seed=seed)
         course = (load_course(opts["track"], s.scale, s.half_width, "reset option 'track'")
                   if "track" in opts else self.course)
-        base = make_surface(opts["surface"]) if "surface" in opts else self.surface
+        given = "surface" in opts
+        base = make_surface(opts["surface"] if given else self.surface, course,
+                            "reset option 'surface'" if given else "the surface in force")
         randomised = s.random_start or s.random_zones
         theta0, vx0, surface = episode_start(self.np_random if randomised else None, s, course.length, base,
-                                             opts.get("theta0"), opts.get("vx0"), "surface" in opts)
+                                             opts.get("theta0"), opts.get("vx0"), given)
         x0 = course.start_states([theta0], [vx0])[0]
-        try:
-            sim = Sim(course.track, surface, x0=x0, theta0=theta0, dt=s.dt, substeps=s.substeps,
-                      half_width=s.half_width)
-        except ValueError as exc:
-            raise ValueError(f"reset: {exc}") from None
+        sim = Sim(course.track, surface, x0=x0, theta0=theta0, dt=s.dt, substeps=s.substeps, half_width=s.half_width)
         self.course, self.surface, self._episode_surface, self._sim = course, base, surface, sim
         self._theta = np.array([sim.theta])
         self._progress, self._steps, self._crashed = np.zeros(1), 0, False
@@ -94,6 +92,12 @@ class RaceEnv(gym.Env):
         truncated = self._steps >= s.max_steps
         obs = observe(self.course, out["state"][None], theta, self._preview)[0]
         return obs, reward, terminated, truncated, self._info()
+
+    @property
+    def episode_surface(self):
+        """The :class:`admpcc.SurfaceMap` of the current episode (random zones included); None
+        before the first reset."""
+        return self._episode_surface
 
     def _info(self) -> dict:
         progress = float(self._progress[0])

@@ -94,5 +94,5 @@ def observe(course: Course, states: np.ndarray, theta: np.ndarray, preview: np.n
     out[:, :7] = states
     out[:, 7], out[:, 8], out[:, 9] = e_c, e_l, heading
     out[:, 10] = theta / course.length
-    out[:, 11:] = course.reference.sample(course.kappa, theta[:, None] + preview)
+    out[:, 11:] = course.curvature_ahead(theta, preview)
     return out

@@ -13,7 +13,7 @@ in ``info["final_obs"]`` (an object array, None for the other cars) and the last
 ``NEXT_STEP`` resets it in the following step (its action ignored, reward 0).
 
 ``BatchSim`` has no reset of single cars, so a reset rebuilds it from every car's current state
-and progress (about 0.15 ms for 1024 cars), once per step in which any car resets. The rebuild
+and progress, once per step in which any car resets (the cost grows with ``num_envs``). The rebuild
 projects each car onto the centre line again, which moves the other cars' ``theta`` by about
 1e-13 m: a car agrees bit for bit with its ``RaceEnv`` until the first reset of any car, and to
 rounding after it.
@@ -74,15 +74,14 @@ class RaceVectorEnv(VectorEnv):
         self.num_envs, self.render_mode, self.params = int(num_envs), render_mode, VehicleParams()
         self.metadata = {**self.metadata, "render_fps": round(1.0 / s.dt), "autoreset_mode": mode}
         self.course = load_course(s.track, s.scale, s.half_width, "RaceSettings.track")
-        self.surface = make_surface(s.surface)
+        self.surface = make_surface(s.surface, self.course, "RaceSettings.surface")
         self.single_observation_space = observation_space(s.preview, self.params)
         self.single_action_space = action_space()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._preview = np.asarray(s.preview)
         self._renderer = Renderer(s.render_size) if render_mode else None
-        self._rngs = None
-        self._batch = None
+        self._rngs, self._batch, self._surfaces = None, None, []
 
     @property
     def _randomised(self) -> bool:
@@ -90,64 +89,77 @@ class RaceVectorEnv(VectorEnv):
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         n, s = self.num_envs, self.settings
-        if isinstance(seed, numbers.Integral) and not isinstance(seed, bool):
-            super().reset(seed=int(seed))
-            seeds = [int(seed) + i for i in range(n)]
-        elif seed is None:
-            seeds = None
-        else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ValueError(f"seed must be an int, None or {n} ints (one per car), got {len(seeds)}")
         opts = parse_options(options, n)
         course = (load_course(opts["track"], s.scale, s.half_width, "reset option 'track'")
                   if "track" in opts else self.course)
-        base = make_surface(opts["surface"]) if "surface" in opts else self.surface
+        given = "surface" in opts
+        base = make_surface(opts["surface"] if given else self.surface, course,
+                            "reset option 'surface'" if given else "the surface in force")
+        seeds = self._seeds(seed)
+        if isinstance(seed, numbers.Integral):
+            super().reset(seed=int(seed))
         if self._randomised and (seeds is not None or self._rngs is None):
             self._rngs = [seeding.np_random(None if seeds is None else seeds[i])[0] for i in range(n)]
         theta0, vx0 = (opts.get(k, [None] * n) for k in ("theta0", "vx0"))
         theta0, vx0 = ([v] * n if not isinstance(v, list) else v for v in (theta0, vx0))
-        starts = [episode_start(self._rng(i), s, course.length, base, theta0[i], vx0[i], "surface" in opts)
+        starts = [episode_start(self._rng(i), s, course.length, base, theta0[i], vx0[i], given)
                   for i in range(n)]
-        theta, states, surfaces = self._build(course, [st[0] for st in starts], [st[1] for st in starts],
-                                              [st[2] for st in starts])
-        self.course, self.surface, self._surfaces, self._states, self._theta = course, base, surfaces, states, theta
+        states, theta = self._build(course, starts)
+        self.course, self.surface, self._surfaces = course, base, [st[2] for st in starts]
+        self._states, self._theta = states, theta
         self._progress, self._steps = np.zeros(n), np.zeros(n, dtype=np.int64)
         self._crashed, self._autoreset = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
         return observe(course, states, theta, self._preview), self._info()
 
+    @property
+    def surfaces(self) -> list:
+        """Each car's :class:`admpcc.SurfaceMap` in its current episode (random zones included)."""
+        return list(self._surfaces)
+
+    def _seeds(self, seed) -> list[int] | None:
+        """One seed per car from ``reset``'s ``seed`` (an int ``s`` gives ``s + i``), or None."""
+        n = self.num_envs
+        if seed is None:
+            return None
+        if isinstance(seed, numbers.Integral) and not isinstance(seed, bool):
+            return [int(seed) + i for i in range(n)]
+        try:
+            seeds = [int(v) for v in seed]
+        except (TypeError, ValueError):
+            raise TypeError(f"seed must be an int, None or {n} ints (one per car), got {seed!r}") from None
+        if len(seeds) != n:
+            raise ValueError(f"seed must be an int, None or {n} ints (one per car), got {len(seeds)}")
+        return seeds
+
     def _rng(self, i: int):
         return self._rngs[i] if self._rngs is not None else None
 
-    def _build(self, course, theta0, vx0, surfaces, keep=None):
-        """A new ``BatchSim``: cars at the starts ``theta0``, ``vx0`` (lists) on ``surfaces``, or
-        with ``keep = (rows, states, theta)`` those rows restarted and the others kept."""
-        x0 = course.start_states(theta0, vx0)
-        if keep is not None:
-            rows, states, theta = keep
-            states, theta = states.copy(), theta.copy()
-            states[rows], theta[rows], x0 = x0, theta0, states
-        else:
-            theta = np.asarray(theta0, dtype=float)
+    def _build(self, course, starts, rows=None):
+        """A new ``BatchSim`` with its cars' states (N, 7) and ``theta`` (N,): every car at its
+        start in ``starts`` (``episode_start``'s tuples), or with ``rows`` only those cars
+        restarted at ``starts`` and the others where they are."""
+        x0 = course.start_states([st[0] for st in starts], [st[1] for st in starts])
+        theta0 = np.array([st[0] for st in starts])
+        surfaces = [st[2] for st in starts]
+        if rows is not None:
+            states, theta = self._states.copy(), self._theta.copy()
+            states[rows], theta[rows] = x0, theta0
+            x0, theta0 = states, theta
+            surfaces = list(self._surfaces)
+            for i, surface in zip(rows, (st[2] for st in starts)):
+                surfaces[i] = surface
         s = self.settings
-        one = all(m is surfaces[0] for m in surfaces)
-        try:
-            self._batch = BatchSim(course.track, x0, surfaces=surfaces[0] if one else surfaces, theta0=theta,
-                                   dt=s.dt, substeps=s.substeps, half_width=s.half_width)
-        except ValueError as exc:
-            raise ValueError(f"reset: {exc}") from None
-        return np.asarray(self._batch.theta), x0, surfaces
+        # Without random zones every car drives on the one surface in force: pass it once.
+        self._batch = BatchSim(course.track, x0, surfaces=surfaces if s.random_zones else surfaces[0], theta0=theta0,
+                               dt=s.dt, substeps=s.substeps, half_width=s.half_width)
+        if rows is not None:
+            self._surfaces = surfaces
+        return x0, np.asarray(self._batch.theta)
 
     def _restart(self, rows: np.ndarray) -> None:
         """Resets the cars in ``rows`` as ``RaceEnv.reset()`` without options would."""
-        s, course = self.settings, self.course
-        starts = [episode_start(self._rng(i), s, course.length, self.surface) for i in rows]
-        surfaces = list(self._surfaces)
-        for i, st in zip(rows, starts):
-            surfaces[i] = st[2]
-        self._theta, self._states, self._surfaces = self._build(
-            course, [st[0] for st in starts], [st[1] for st in starts], surfaces,
-            keep=(rows, self._states, self._theta))
+        starts = [episode_start(self._rng(i), self.settings, self.course.length, self.surface) for i in rows]
+        self._states, self._theta = self._build(self.course, starts, rows)
         self._progress[rows], self._steps[rows], self._crashed[rows] = 0.0, 0, False
 
     def step(self, actions):
