@@ -28,84 +28,129 @@ pub const PACEJKA_BCD: f64 = 22.303;
 /// Drive-force gain `Ca` of the nominal surface.
 pub const DRIVE_GAIN: f64 = 0.9459;
 
-#[derive(Clone, Debug, PartialEq)]
-pub struct VehicleParams {
-    pub m: f64,
-    pub iz: f64,
-    pub lf: f64,
-    pub lr: f64,
-    pub cr0: f64,
-    pub cr2: f64,
-    pub g: f64,
-    /// |delta| limit, rad.
-    pub delta_max: f64,
-    /// |ddelta| limit, rad/s.
-    pub ddelta_max: f64,
-    /// |Fa| limit expressed as an acceleration, m/s² (|Fa| <= accel_max * m).
-    pub accel_max: f64,
-    pub v_kin_lo: f64,
-    pub v_kin_hi: f64,
-    pub v_stop: f64,
-    pub tau_kin: f64,
+/// The vehicle parameters, written once for the Rust core and the Python binding. Each entry:
+/// the Rust field, the name in Python and in error messages, the default (the paper's car,
+/// SPEC §1), the rule `VehicleParams::validate` applies (`Positive`: finite and > 0;
+/// `NonNegative`: finite and >= 0) and a one-line documentation with units.
+///
+/// `with_vehicle_params!(then)` expands to `then! { field, Name, default, Rule, "doc"; ... }`:
+/// this module builds `VehicleParams` and `PARAMS` from it, `python/vehicle.rs` the Python class.
+macro_rules! with_vehicle_params {
+    ($then:ident) => {
+        $then! {
+            m, m, 1225.887, Positive, "Mass, kg.";
+            iz, Iz, 1560.3729, Positive, "Yaw moment of inertia, kg m².";
+            lf, lf, 0.88392, Positive, "Distance from the centre of gravity to the front axle, m.";
+            lr, lr, 1.50876, Positive, "Distance from the centre of gravity to the rear axle, m.";
+            cr0, Cr0, 2.3451, NonNegative, "Rolling resistance, N.";
+            cr2, Cr2, 0.0095, NonNegative, "Drag coefficient (drag force Cr2 vx²), N s²/m².";
+            g, g, 9.81, Positive, "Gravitational acceleration, m/s².";
+            delta_max, delta_max, 0.4189, Positive, "Steering angle limit |delta|, rad.";
+            ddelta_max, ddelta_max, 0.4, Positive, "Steering rate limit |ddelta|, rad/s.";
+            accel_max, accel_max, 3.5, Positive, "Drive and brake force limit as an acceleration (|Fa| <= accel_max m), m/s².";
+            v_kin_lo, v_kin_lo, 0.5, NonNegative, "Speed below which the lateral dynamics are fully kinematic, m/s.";
+            v_kin_hi, v_kin_hi, 1.5, Positive, "Speed from which the model is exactly the paper's dynamic bicycle, m/s.";
+            v_stop, v_stop, 0.5, Positive, "Speed below which rolling resistance and braking fade out, m/s.";
+            tau_kin, tau_kin, 0.05, Positive, "Time constant of vy and r towards their kinematic values at low speed, s.";
+        }
+    };
+}
+#[cfg(feature = "python")]
+pub(crate) use with_vehicle_params;
+
+/// What `VehicleParams::validate` requires of a field.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Rule {
+    /// Finite and > 0.
+    Positive,
+    /// Finite and >= 0.
+    NonNegative,
 }
 
-impl Default for VehicleParams {
-    fn default() -> Self {
-        VehicleParams {
-            m: 1225.887,
-            iz: 1560.3729,
-            lf: 0.88392,
-            lr: 1.50876,
-            cr0: 2.3451,
-            cr2: 0.0095,
-            g: 9.81,
-            delta_max: 0.4189,
-            ddelta_max: 0.4,
-            accel_max: 3.5,
-            v_kin_lo: 0.5,
-            v_kin_hi: 1.5,
-            v_stop: 0.5,
-            tau_kin: 0.05,
+impl Rule {
+    /// `None` if `v` satisfies the rule, else what it must be (for the error message).
+    fn violated(self, v: f64) -> Option<&'static str> {
+        match self {
+            Rule::Positive if !(v.is_finite() && v > 0.0) => Some("finite and > 0"),
+            Rule::NonNegative if !(v.is_finite() && v >= 0.0) => Some("finite and >= 0"),
+            _ => None,
         }
     }
 }
 
+/// One vehicle parameter: its name (the attribute in Python), default, rule and documentation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Param {
+    pub name: &'static str,
+    pub default: f64,
+    pub rule: Rule,
+    pub doc: &'static str,
+}
+
+macro_rules! define_vehicle_params {
+    ($($field:ident, $name:ident, $default:tt, $rule:ident, $doc:tt;)*) => {
+        /// The car's parameters (SPEC §1; the defaults are the paper's car). `validate` checks
+        /// them; every model function expects parameters that pass it.
+        #[derive(Clone, Debug, PartialEq)]
+        pub struct VehicleParams {
+            $(#[doc = $doc] pub $field: f64,)*
+        }
+
+        impl Default for VehicleParams {
+            fn default() -> Self {
+                VehicleParams { $($field: $default,)* }
+            }
+        }
+
+        /// Every parameter, in the order of `VehicleParams::values`.
+        pub const PARAMS: [Param; NPARAMS] = [
+            $(Param { name: stringify!($name), default: $default, rule: Rule::$rule, doc: $doc },)*
+        ];
+
+        /// The number of vehicle parameters.
+        pub const NPARAMS: usize = [$(stringify!($name)),*].len();
+
+        impl VehicleParams {
+            /// The fields' values in the order of `PARAMS`.
+            pub fn values(&self) -> [f64; NPARAMS] {
+                [$(self.$field),*]
+            }
+
+            /// The parameters with `values` in the order of `PARAMS` (not validated).
+            pub fn from_values(values: [f64; NPARAMS]) -> Self {
+                let [$($field),*] = values;
+                VehicleParams { $($field),* }
+            }
+        }
+    };
+}
+with_vehicle_params!(define_vehicle_params);
+
 impl VehicleParams {
+    /// Wheelbase `L = lf + lr`, m.
     pub fn wheelbase(&self) -> f64 {
         self.lf + self.lr
     }
-    /// Static axle loads `(Fz_f, Fz_r)`, N.
+    /// Static axle loads `(Fz_f, Fz_r) = (m g lr / L, m g lf / L)`, N.
     pub fn axle_loads(&self) -> (f64, f64) {
         let l = self.wheelbase();
         (self.m * self.g * self.lr / l, self.m * self.g * self.lf / l)
     }
+    /// Drive and brake force limit `accel_max m`, N.
     pub fn fa_max(&self) -> f64 {
         self.accel_max * self.m
     }
 
-    /// Checks every field, naming the first bad one.
+    /// Checks every field against its rule (`PARAMS`), then `v_kin_lo < v_kin_hi`. The error
+    /// names the first bad field: those that must be positive first, then the others, each
+    /// group in the order of `PARAMS`.
     pub fn validate(&self) -> Result<(), String> {
-        let positive = [
-            ("m", self.m),
-            ("Iz", self.iz),
-            ("lf", self.lf),
-            ("lr", self.lr),
-            ("g", self.g),
-            ("delta_max", self.delta_max),
-            ("ddelta_max", self.ddelta_max),
-            ("accel_max", self.accel_max),
-            ("v_kin_hi", self.v_kin_hi),
-            ("v_stop", self.v_stop),
-            ("tau_kin", self.tau_kin),
-        ];
-        for (name, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("vehicle parameter {name} must be finite and > 0, got {v}"));
-            }
-        }
-        for (name, v) in [("Cr0", self.cr0), ("Cr2", self.cr2), ("v_kin_lo", self.v_kin_lo)] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("vehicle parameter {name} must be finite and >= 0, got {v}"));
+        let values = self.values();
+        for rule in [Rule::Positive, Rule::NonNegative] {
+            for (p, &v) in PARAMS.iter().zip(&values).filter(|(p, _)| p.rule == rule) {
+                if let Some(want) = rule.violated(v) {
+                    return Err(format!("vehicle parameter {} must be {want}, got {v}", p.name));
+                }
             }
         }
         if self.v_kin_lo >= self.v_kin_hi {
@@ -119,12 +164,21 @@ impl VehicleParams {
 }
 
 /// `eta(mu_max)`: D = mu_max, C = 1.6411, B = 22.303 / (C mu_max) on both axles, Ca = 0.9459.
+/// Precondition: `mu_max` finite and > 0 (`checked_eta_from_mu` checks it).
 pub fn eta_from_mu(mu_max: f64) -> Eta<f64> {
     let b = PACEJKA_BCD / (PACEJKA_C * mu_max);
     [mu_max, PACEJKA_C, b, mu_max, PACEJKA_C, b, DRIVE_GAIN]
 }
 
-/// The peak friction an `eta` implies: `(D_f, D_r, load-weighted mean)`.
+/// `eta_from_mu` for a `mu_max` from outside: an error unless it is finite and > 0.
+pub fn checked_eta_from_mu(mu_max: f64) -> Result<Eta<f64>, String> {
+    if !(mu_max.is_finite() && mu_max > 0.0) {
+        return Err(format!("mu must be finite and > 0, got {mu_max}"));
+    }
+    Ok(eta_from_mu(mu_max))
+}
+
+/// The peak friction an `eta` implies: `(D_f, D_r, their mean weighted by the static axle loads)`.
 pub fn effective_peak_friction(p: &VehicleParams, eta: &Eta<f64>) -> (f64, f64, f64) {
     let (fzf, fzr) = p.axle_loads();
     let (dr, df) = (eta[0], eta[3]);
@@ -261,6 +315,51 @@ mod tests {
         // Numbers worked out by hand for this state: axle loads and front slip angle.
         assert!((fzf - 7583.24).abs() < 0.01 && (fzr - 4442.71).abs() < 0.01);
         assert!((af - 0.0115667).abs() < 1e-6);
+    }
+
+    #[test]
+    fn parameter_list_matches_the_struct() {
+        let p = VehicleParams::default();
+        assert_eq!(NPARAMS, 14);
+        assert_eq!(PARAMS.map(|f| f.default), p.values());
+        assert_eq!(VehicleParams::from_values(p.values()), p);
+        let names = PARAMS.map(|f| f.name);
+        assert_eq!(&names[..3], &["m", "Iz", "lf"]);
+        assert!(names.iter().enumerate().all(|(i, n)| !names[..i].contains(n)), "names are distinct");
+        // Each entry of `values` is a field of its own: changing one changes exactly that entry.
+        for i in 0..NPARAMS {
+            let mut v = p.values();
+            v[i] += 1.0;
+            let q = VehicleParams::from_values(v);
+            assert_eq!(q.values().iter().zip(p.values()).filter(|(a, b)| **a != *b).count(), 1);
+        }
+        assert!(p.validate().is_ok());
+        assert!((p.wheelbase() - 2.39268).abs() < 1e-12 && (p.fa_max() - 3.5 * 1225.887).abs() < 1e-9);
+    }
+
+    #[test]
+    fn validation_names_the_first_bad_field() {
+        let with = |name: &str, v: f64, base: VehicleParams| {
+            let mut values = base.values();
+            values[PARAMS.iter().position(|p| p.name == name).unwrap()] = v;
+            VehicleParams::from_values(values)
+        };
+        let d = VehicleParams::default;
+        assert_eq!(with("m", -5.0, d()).validate().unwrap_err(), "vehicle parameter m must be finite and > 0, got -5");
+        assert_eq!(with("Cr0", -1.0, d()).validate().unwrap_err(), "vehicle parameter Cr0 must be finite and >= 0, got -1");
+        assert!(with("Cr2", 0.0, d()).validate().is_ok() && with("v_kin_lo", 0.0, d()).validate().is_ok());
+        assert!(with("tau_kin", f64::NAN, d()).validate().unwrap_err().contains("tau_kin"));
+        // A field that must be positive is named before an earlier one that must be >= 0.
+        assert!(with("Cr0", -1.0, with("g", 0.0, d())).validate().unwrap_err().contains("parameter g "));
+        assert!(with("v_kin_lo", 2.0, d()).validate().unwrap_err().contains("below v_kin_hi"));
+    }
+
+    #[test]
+    fn checked_eta_from_mu_refuses_non_positive_friction() {
+        assert_eq!(checked_eta_from_mu(0.8).unwrap(), eta_from_mu(0.8));
+        for mu in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            assert!(checked_eta_from_mu(mu).unwrap_err().starts_with("mu must be finite and > 0"));
+        }
     }
 
     #[test]
