@@ -8,12 +8,14 @@ use crate::math::Lanes;
 use crate::sim::{Car, SimConfig};
 use crate::surface::SurfaceMap;
 use crate::track::Track;
-use crate::vehicle::{Eta, Input, State, VehicleParams, NETA, NU, NX};
+use crate::vehicle::{validate_eta, Eta, Input, State, VehicleParams, NETA, NU, NX};
 use rayon::prelude::*;
 use std::sync::Arc;
 
+/// Cars integrated together in one structure-of-arrays pack.
 pub const LANES: usize = 8;
 
+/// The cars of one batch: the same track, vehicle and discretisation for all.
 #[derive(Clone, Debug)]
 pub struct BatchSim {
     pub track: Arc<Track>,
@@ -33,7 +35,39 @@ pub struct Rollout {
     pub crashed: Vec<bool>,
 }
 
+/// What one step of every car did: `states` (`n × 7`, after the step), `theta`,
+/// `lateral_offset` and `crashed` (`n` each).
+#[derive(Clone, Debug, Default)]
+pub struct Step {
+    pub states: Vec<f64>,
+    pub theta: Vec<f64>,
+    pub lateral_offset: Vec<f64>,
+    pub crashed: Vec<bool>,
+}
+
+/// The fixed plant `eta` of each car from rows of 7 values (`n × 7`, row-major): a row of NaN
+/// only means none (the car drives on its surface map's `eta(mu)`); any other row must be a
+/// valid `eta` (`validate_eta`), else the error names the row.
+pub fn eta_overrides(rows: &[f64]) -> Result<Vec<Option<Eta<f64>>>, String> {
+    if !rows.len().is_multiple_of(NETA) {
+        return Err(format!("etas must hold rows of 7 values, got {} values", rows.len()));
+    }
+    rows.chunks_exact(NETA)
+        .enumerate()
+        .map(|(i, c)| {
+            let row: Eta<f64> = std::array::from_fn(|j| c[j]);
+            if row.iter().all(|v| v.is_nan()) {
+                return Ok(None);
+            }
+            validate_eta(&row).map(|_| Some(row)).map_err(|m| format!("etas row {i}: {m}"))
+        })
+        .collect()
+}
+
 impl BatchSim {
+    /// One car per entry of `x0`, with its surface map, fixed `eta` (`None`: the surface map's)
+    /// and `theta0` (the seed of its first projection; `None`: a global search). Errors name
+    /// the first bad car.
     pub fn new(
         track: Arc<Track>,
         surfaces: Vec<SurfaceMap>,
@@ -74,11 +108,16 @@ impl BatchSim {
         self.cars.is_empty()
     }
 
-    /// Applies `u` (`n × k × 2`, car-major) for `k` steps to every car.
+    /// Applies `u` (`n × k × 2`, car-major) for `k` steps to every car (`k = 0`: no step, the
+    /// states are the current ones). Each input is clipped to the actuator limits as `Sim::step`
+    /// does; a non-finite one is an error naming its car, step and component.
     pub fn rollout(&mut self, u: &[f64], k: usize) -> Result<Rollout, String> {
         let n = self.cars.len();
         if u.len() != n * k * NU {
             return Err(format!("inputs must have shape ({n}, {k}, 2), got {} values", u.len()));
+        }
+        if k == 0 {
+            return Ok(Rollout { states: self.cars.iter().flat_map(|c| c.state).collect(), ..Rollout::default() });
         }
         if let Some(i) = u.iter().position(|v| !v.is_finite()) {
             return Err(format!(
@@ -107,6 +146,13 @@ impl BatchSim {
                 run_group(track, params, cfg, cars, u, k, states, theta, offset, crashed);
             });
         Ok(out)
+    }
+
+    /// Applies `u` (`n × 2`) for one step to every car (`rollout` with `k = 1`).
+    pub fn step(&mut self, u: &[f64]) -> Result<Step, String> {
+        let out = self.rollout(u, 1)?;
+        let states = out.states.chunks_exact(2 * NX).flat_map(|c| c[NX..].iter().copied()).collect();
+        Ok(Step { states, theta: out.theta, lateral_offset: out.lateral_offset, crashed: out.crashed })
     }
 }
 
@@ -292,5 +338,37 @@ mod tests {
         let e = b.rollout(&u, 3).unwrap_err();
         assert!(e.contains("car 1, step 2, component Fa"), "{e}");
         assert!(b.rollout(&u[..5], 3).is_err());
+    }
+
+    #[test]
+    fn step_is_a_rollout_of_one_step_and_zero_steps_change_nothing() {
+        let track = oval();
+        let x0 = vec![[10.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0], [30.0, 1.0, 0.0, 12.0, 0.0, 0.0, 0.0]];
+        let new = || BatchSim::new(track.clone(), vec![SurfaceMap::default(); 2], vec![None; 2], VehicleParams::default(), SimConfig::default(), &x0, None).unwrap();
+        let (mut a, mut b) = (new(), new());
+        let none = a.rollout(&[], 0).unwrap();
+        assert_eq!(none.states, x0.concat());
+        assert!(none.theta.is_empty() && none.lateral_offset.is_empty() && none.crashed.is_empty());
+        let u = [0.1, 500.0, -0.1, 1000.0];
+        let one = a.rollout(&u, 1).unwrap();
+        let step = b.step(&u).unwrap();
+        assert_eq!(step.states, [&one.states[NX..2 * NX], &one.states[3 * NX..]].concat());
+        assert_eq!((step.theta, step.lateral_offset, step.crashed), (one.theta, one.lateral_offset, one.crashed));
+        assert_eq!(a.cars[1].state, b.cars[1].state);
+    }
+
+    #[test]
+    fn eta_rows_of_nan_mean_the_surface_map() {
+        let e = crate::vehicle::eta_from_mu(0.9);
+        let rows: Vec<f64> = [f64::NAN; NETA].iter().chain(&e).copied().collect();
+        assert_eq!(eta_overrides(&rows).unwrap(), vec![None, Some(e)]);
+        let mut partly = rows.clone();
+        partly[3] = 1.0; // a row only partly NaN is an invalid eta, not "none"
+        assert!(eta_overrides(&partly).unwrap_err().starts_with("etas row 0: eta."));
+        let mut bad = rows;
+        bad[NETA] = 0.0;
+        assert!(eta_overrides(&bad).unwrap_err().starts_with("etas row 1: eta.Dr"));
+        assert!(eta_overrides(&[1.0; 8]).is_err());
+        assert!(eta_overrides(&[]).unwrap().is_empty());
     }
 }

@@ -2,7 +2,7 @@
 //! a zero-order hold on `u`, plus its exact Jacobians by forward-mode dual numbers.
 
 use crate::dual::{Dual, Scalar};
-use crate::vehicle::{dynamics, Eta, Input, State, VehicleParams, NETA, NU, NX};
+use crate::vehicle::{dynamics, validate_eta, Eta, Input, State, VehicleParams, NETA, NU, NX};
 
 /// `x` advanced by `dt` with `m` RK4 sub-steps (the model the MPCC and the MHE use).
 #[inline(always)]
@@ -67,6 +67,17 @@ pub struct StepJacobian {
 
 const ND: usize = NX + NU + NETA;
 
+/// Checks a discretisation from outside: `dt` (s) finite and > 0, at least one sub-step.
+pub fn check_step(dt: f64, substeps: usize) -> Result<(), String> {
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(format!("dt must be finite and > 0, got {dt}"));
+    }
+    if substeps == 0 {
+        return Err("substeps must be >= 1".into());
+    }
+    Ok(())
+}
+
 /// `g(x, u; eta) = rk4(x, u; eta) - x` with exact Jacobians (one dual-number evaluation).
 pub fn step_jacobian(
     p: &VehicleParams,
@@ -99,6 +110,53 @@ pub fn step_jacobian(
         }
     }
     j
+}
+
+/// `step_jacobian` of `n` samples, each output row-major and sample after sample: `g` (`n × 7`),
+/// `dg_dx` (`n × 7 × 7`), `dg_du` (`n × 7 × 2`), `dg_deta` (`n × 7 × 7`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Jacobians {
+    pub g: Vec<f64>,
+    pub dg_dx: Vec<f64>,
+    pub dg_du: Vec<f64>,
+    pub dg_deta: Vec<f64>,
+}
+
+/// `step_jacobian` for each sample of `x` (`n × 7`) and `u` (`n × 2`), row-major, with `eta`
+/// one row of 7 shared by every sample or `n × 7`, one per sample. Errors name the first
+/// non-finite `x`/`u` value or the first sample with an invalid `eta` (`validate_eta`).
+/// Precondition: `p` valid and `check_step(dt, m)` passed.
+pub fn step_jacobians(p: &VehicleParams, x: &[f64], u: &[f64], eta: &[f64], dt: f64, m: usize) -> Result<Jacobians, String> {
+    let n = x.len() / NX;
+    if x.len() != n * NX || u.len() != n * NU || (eta.len() != NETA && eta.len() != n * NETA) {
+        return Err(format!("x, u and eta must hold {n} samples of 7, 2 and 7 values (eta: or one of 7), got {}, {} and {}",
+                           x.len(), u.len(), eta.len()));
+    }
+    let shared_eta = eta.len() == NETA;
+    if let Some(i) = x.iter().chain(u).position(|v| !v.is_finite()) {
+        return Err(format!("x/u value {i} is not finite"));
+    }
+    for (k, row) in eta.chunks_exact(NETA).enumerate() {
+        validate_eta(&std::array::from_fn(|i| row[i])).map_err(|m| format!("sample {k}: {m}"))?;
+    }
+    let mut out = Jacobians {
+        g: Vec::with_capacity(n * NX),
+        dg_dx: Vec::with_capacity(n * NX * NX),
+        dg_du: Vec::with_capacity(n * NX * NU),
+        dg_deta: Vec::with_capacity(n * NX * NETA),
+    };
+    for k in 0..n {
+        let xs: State<f64> = std::array::from_fn(|i| x[k * NX + i]);
+        let us: Input<f64> = std::array::from_fn(|i| u[k * NU + i]);
+        let off = if shared_eta { 0 } else { k * NETA };
+        let es: Eta<f64> = std::array::from_fn(|i| eta[off + i]);
+        let j = step_jacobian(p, &xs, &us, &es, dt, m);
+        out.g.extend_from_slice(&j.g);
+        out.dg_dx.extend(j.dg_dx.iter().flatten());
+        out.dg_du.extend(j.dg_du.iter().flatten());
+        out.dg_deta.extend(j.dg_deta.iter().flatten());
+    }
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -164,6 +222,43 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn batch_jacobians_are_the_samples_jacobians() {
+        let p = VehicleParams::default();
+        let x = [1.0, 2.0, 0.4, 12.0, 0.3, 0.25, 0.08, 0.0, 0.0, -2.0, 30.0, -0.8, -0.4, -0.15];
+        let u = [0.2, 2500.0, -0.1, -800.0];
+        let (e0, e1) = (eta_from_mu(0.7), eta_from_mu(1.1));
+        let per_sample: Vec<f64> = e0.iter().chain(&e1).copied().collect();
+        for (eta, rows) in [(&per_sample[..], [e0, e1]), (&e0[..], [e0, e0])] {
+            let b = step_jacobians(&p, &x, &u, eta, 0.05, 3).unwrap();
+            assert_eq!((b.g.len(), b.dg_dx.len(), b.dg_du.len(), b.dg_deta.len()), (14, 98, 28, 98));
+            for k in 0..2 {
+                let xs: [f64; NX] = std::array::from_fn(|i| x[k * NX + i]);
+                let j = step_jacobian(&p, &xs, &[u[2 * k], u[2 * k + 1]], &rows[k], 0.05, 3);
+                assert_eq!(&b.g[k * NX..][..NX], &j.g[..]);
+                assert_eq!(b.dg_dx[k * 49..][..49], j.dg_dx.concat()[..]);
+                assert_eq!(b.dg_du[k * 14..][..14], j.dg_du.concat()[..]);
+                assert_eq!(b.dg_deta[k * 49..][..49], j.dg_deta.concat()[..]);
+            }
+        }
+        assert_eq!(step_jacobians(&p, &[], &[], &e0, 0.05, 1).unwrap(), Jacobians::default());
+    }
+
+    #[test]
+    fn batch_jacobians_refuse_bad_samples() {
+        let p = VehicleParams::default();
+        let x = [0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0];
+        let e = eta_from_mu(1.0);
+        assert!(step_jacobians(&p, &x, &[0.0], &e, 0.05, 1).unwrap_err().contains("must hold 1 samples"));
+        assert_eq!(step_jacobians(&p, &x, &[0.0, f64::NAN], &e, 0.05, 1).unwrap_err(), "x/u value 8 is not finite");
+        let mut bad = e;
+        bad[0] = -1.0;
+        assert!(step_jacobians(&p, &x, &[0.0, 0.0], &bad, 0.05, 1).unwrap_err().starts_with("sample 0: eta.Dr"));
+        assert!(check_step(0.0, 1).unwrap_err().starts_with("dt must be finite"));
+        assert_eq!(check_step(0.05, 0).unwrap_err(), "substeps must be >= 1");
+        assert!(check_step(0.05, 1).is_ok());
     }
 
     #[test]

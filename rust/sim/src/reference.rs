@@ -65,8 +65,20 @@ impl Reference {
         [xc, yc, tx / norm, ty / norm, Self::lerp(&self.w_left, &c), Self::lerp(&self.w_right, &c)]
     }
 
+    /// `evaluate` at each of `theta`: the six quantities as six arrays of its length.
+    pub fn evaluate_all(&self, theta: &[f64]) -> [Vec<f64>; 6] {
+        let mut out: [Vec<f64>; 6] = std::array::from_fn(|_| Vec::with_capacity(theta.len()));
+        for &t in theta {
+            for (o, v) in out.iter_mut().zip(self.evaluate(t)) {
+                o.push(v);
+            }
+        }
+        out
+    }
+
     /// `theta` after `iterations` Newton steps on the squared distance to `(x, y)`, each clipped
-    /// to `max_step` metres (the result is not wrapped to one lap).
+    /// to `max_step` metres (the result is not wrapped to one lap). Precondition: `max_step >= 0`
+    /// (`refine_all` checks it).
     pub fn refine(&self, x: f64, y: f64, mut theta: f64, max_step: f64, iterations: usize) -> f64 {
         for _ in 0..iterations {
             let c = self.cell(theta);
@@ -76,5 +88,17 @@ impl Reference {
             theta -= ((ex * tx + ey * ty) / hess.max(1e-3)).clamp(-max_step, max_step);
         }
         theta
+    }
+
+    /// `refine` of each `theta[i]` towards `(x[i], y[i])`. An error unless the three have one
+    /// length and `max_step` (m) is >= 0.
+    pub fn refine_all(&self, x: &[f64], y: &[f64], theta: &[f64], max_step: f64, iterations: usize) -> Result<Vec<f64>, String> {
+        if x.len() != theta.len() || y.len() != theta.len() {
+            return Err(format!("x, y and theta differ in length ({}, {}, {})", x.len(), y.len(), theta.len()));
+        }
+        if max_step.is_nan() || max_step < 0.0 {
+            return Err(format!("max_step must be >= 0, got {max_step}"));
+        }
+        Ok((0..theta.len()).map(|i| self.refine(x[i], y[i], theta[i], max_step, iterations)).collect())
     }
 }

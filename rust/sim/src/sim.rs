@@ -4,7 +4,7 @@
 //! integrates the plant with `substeps` RK4 sub-steps on the `eta` of the surface under the car at
 //! the start of the step, then updates the progress, lap count, lap times and crash flag.
 
-use crate::integrator::plant_substep;
+use crate::integrator::{check_step, plant_substep};
 use crate::surface::SurfaceMap;
 use crate::track::Track;
 use crate::vehicle::{eta_from_mu, Eta, Input, State, VehicleParams, NX};
@@ -27,13 +27,10 @@ impl Default for SimConfig {
 }
 
 impl SimConfig {
+    /// Checks `dt` and `substeps` (`integrator::check_step`) and that `half_width` is finite and
+    /// > 0 where given.
     pub fn validate(&self) -> Result<(), String> {
-        if !(self.dt.is_finite() && self.dt > 0.0) {
-            return Err(format!("dt must be finite and > 0, got {}", self.dt));
-        }
-        if self.substeps == 0 {
-            return Err("substeps must be >= 1".into());
-        }
+        check_step(self.dt, self.substeps)?;
         if let Some(w) = self.half_width {
             if !(w.is_finite() && w > 0.0) {
                 return Err(format!("half_width must be finite and > 0, got {w}"));
@@ -73,6 +70,15 @@ pub fn validate_state(x: &State<f64>) -> Result<(), String> {
         return Err(format!("state.vx must be >= 0 (the car does not reverse), got {}", x[3]));
     }
     Ok(())
+}
+
+/// Where a car starts: `(x0, theta0)` as given, or without `x0` at rest on the start line
+/// (`theta = 0`), heading along the tangent (`theta0` is then ignored).
+pub fn start(track: &Track, x0: Option<State<f64>>, theta0: Option<f64>) -> (State<f64>, Option<f64>) {
+    match x0 {
+        Some(x) => (x, theta0),
+        None => (track.start_state(0.0, 0.0).expect("theta 0 and vx 0 are valid"), Some(0.0)),
+    }
 }
 
 /// The bookkeeping of one car, shared by `Sim` and `BatchSim` so that both step identically.
@@ -226,5 +232,34 @@ impl Sim {
             x = plant_substep(&self.params, &x, &applied, &eta, h);
         }
         Ok(self.car.advance(&self.track, &self.cfg, x, applied, saturated, mu))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square() -> Track {
+        let (x, y, w) = ([0.0, 10.0, 10.0, 0.0], [0.0, 0.0, 10.0, 10.0], [2.0; 4]);
+        Track::new(&x, &y, &w, &w, 1.0).unwrap()
+    }
+
+    #[test]
+    fn start_defaults_to_the_start_line_at_rest() {
+        let track = square();
+        let (x0, theta0) = start(&track, None, Some(3.0));
+        assert_eq!((x0, theta0), (track.start_state(0.0, 0.0).unwrap(), Some(0.0)));
+        let given = [1.0, 0.5, 0.1, 4.0, 0.0, 0.0, 0.0];
+        assert_eq!(start(&track, Some(given), None), (given, None));
+        assert_eq!(start(&track, Some(given), Some(2.0)), (given, Some(2.0)));
+    }
+
+    #[test]
+    fn config_checks_the_step_and_the_crash_width() {
+        assert!(SimConfig::default().validate().is_ok());
+        let bad = |dt, substeps, half_width| SimConfig { dt, substeps, half_width }.validate().unwrap_err();
+        assert!(bad(-0.05, 10, None).starts_with("dt must be finite and > 0"));
+        assert_eq!(bad(0.05, 0, None), "substeps must be >= 1");
+        assert!(bad(0.05, 10, Some(0.0)).starts_with("half_width must be finite and > 0"));
     }
 }

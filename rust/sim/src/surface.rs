@@ -9,6 +9,10 @@ pub struct Zone {
     pub mu: f64,
 }
 
+/// The peak friction of a surface map nobody configured: the nominal road (`eta(1.2)`, SPEC §1).
+pub const DEFAULT_MU: f64 = 1.2;
+
+/// `mu_max` per lap position: `zones` (sorted by start, disjoint), `default_mu` elsewhere.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SurfaceMap {
     default_mu: f64,
@@ -49,6 +53,7 @@ impl SurfaceMap {
         Ok(SurfaceMap { default_mu, zones })
     }
 
+    /// The same `mu` everywhere.
     pub fn uniform(mu: f64) -> Result<SurfaceMap, String> {
         SurfaceMap::new(mu, &[])
     }
@@ -82,6 +87,13 @@ impl SurfaceMap {
     }
 }
 
+impl Default for SurfaceMap {
+    /// `DEFAULT_MU` everywhere.
+    fn default() -> Self {
+        SurfaceMap { default_mu: DEFAULT_MU, zones: Vec::new() }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -101,5 +113,6 @@ mod tests {
         assert!(SurfaceMap::new(0.0, &[]).is_err());
         assert!(SurfaceMap::new(1.0, &[z(10.0, 5.0, 1.0)]).is_err());
         assert!(SurfaceMap::new(1.0, &[z(0.0, 10.0, 1.0), z(5.0, 20.0, 0.8)]).unwrap_err().contains("overlap"));
+        assert_eq!(SurfaceMap::default(), SurfaceMap::uniform(DEFAULT_MU).unwrap());
     }
 }

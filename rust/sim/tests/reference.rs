@@ -33,3 +33,23 @@ fn rejects_bad_grids() {
     assert!(Reference::new([ok(), ok(), ok(), ok(), ok(), ok(), ok(), ok()], 0.0).is_err());
     assert!(Reference::new([ok(), ok(), ok(), vec![1.0, f64::NAN, 1.0, 1.0], ok(), ok(), ok(), ok()], 10.0).is_err());
 }
+
+#[test]
+fn whole_arrays_are_evaluated_and_refined_point_by_point() {
+    let c = circle(50.0, 400);
+    let theta = [0.0, 1.3, 77.7, -5.0];
+    let all = c.evaluate_all(&theta);
+    for (i, &t) in theta.iter().enumerate() {
+        let one = c.evaluate(t);
+        assert_eq!(all.iter().map(|a| a[i]).collect::<Vec<_>>(), one.to_vec());
+    }
+    let (x, y) = ([51.0, 0.0, -50.0, 3.0], [0.0, 49.0, 1.0, -50.0]);
+    let refined = c.refine_all(&x, &y, &theta, 2.0, 4).unwrap();
+    for i in 0..4 {
+        assert_eq!(refined[i], c.refine(x[i], y[i], theta[i], 2.0, 4));
+    }
+    assert!(c.refine_all(&x[..3], &y, &theta, 2.0, 4).unwrap_err().contains("differ in length"));
+    for bad in [-1.0, f64::NAN] {
+        assert!(c.refine_all(&x, &y, &theta, bad, 4).unwrap_err().starts_with("max_step must be >= 0"));
+    }
+}

@@ -21,6 +21,22 @@ pub struct Assembly {
 }
 
 impl Assembly {
+    /// The outer products' triples `(a, b, k)` from three columns of one length.
+    pub fn outer_from_columns(a: &[usize], b: &[usize], k: &[usize]) -> Result<Vec<[usize; 3]>, String> {
+        if a.len() != b.len() || a.len() != k.len() {
+            return Err("outer_a, outer_b and outer_k differ in length".into());
+        }
+        Ok((0..a.len()).map(|i| [a[i], b[i], k[i]]).collect())
+    }
+
+    /// `K`'s nonzeros (`nnz` values) from `hnz`, `jnz` and `sigma`, after `check`ing their sizes.
+    pub fn checked_assemble(&self, hnz: &[f64], jnz: &[f64], sigma: &[f64]) -> Result<Vec<f64>, String> {
+        self.check(hnz.len(), jnz.len(), sigma.len())?;
+        let mut data = vec![0.0; self.nnz];
+        self.assemble(hnz, jnz, sigma, &mut data);
+        Ok(data)
+    }
+
     /// Checks the map's sizes against `hnz`, `jnz` and `sigma` of lengths `n_h`, `n_j`, `n_s`.
     pub fn check(&self, n_h: usize, n_j: usize, n_s: usize) -> Result<(), String> {
         let values = self.hused.len() + self.hoff.len() + self.outer.len() + self.nz + 2 * self.jeq.len();
@@ -38,7 +54,7 @@ impl Assembly {
         &self.slot[at..at + self.nz]
     }
 
-    /// `K`'s nonzeros into `data` (`nnz` values).
+    /// `K`'s nonzeros into `data` (`nnz` values). Precondition: `check` passed for these sizes.
     pub fn assemble(&self, hnz: &[f64], jnz: &[f64], sigma: &[f64], data: &mut [f64]) {
         data.fill(0.0);
         let n_in = sigma.len() - self.bounded.len();
@@ -56,5 +72,28 @@ impl Assembly {
         for _ in 0..2 {
             self.jeq.iter().for_each(|&e| put(jnz[e]));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One variable with a bound and one equality row: `K = [[h + eps2 + sigma_b, j], [j, 0]]`,
+    /// plus the barrier's outer product `sigma_0 j j` on the variable.
+    fn small() -> Assembly {
+        Assembly { hused: vec![0], hoff: vec![], outer: Assembly::outer_from_columns(&[0], &[0], &[0]).unwrap(),
+                   bounded: vec![0], nz: 1, eps2: 0.5, jeq: vec![0], slot: vec![0, 0, 0, 1, 2], nnz: 3 }
+    }
+
+    #[test]
+    fn assembles_k_from_the_nonzeros() {
+        let a = small();
+        let data = a.checked_assemble(&[2.0], &[3.0], &[0.25, 4.0]).unwrap();
+        assert_eq!(data, vec![2.0 + 0.25 * 9.0 + 0.5 + 4.0, 3.0, 3.0]);
+        assert_eq!(a.diagonal(), &[0]);
+        assert!(a.checked_assemble(&[2.0], &[3.0], &[4.0]).is_err(), "one sigma too few for the row");
+        assert!(a.checked_assemble(&[], &[3.0], &[0.25, 4.0]).is_err());
+        assert!(Assembly::outer_from_columns(&[0, 1], &[0], &[0]).unwrap_err().contains("differ in length"));
     }
 }

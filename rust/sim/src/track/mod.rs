@@ -13,6 +13,7 @@ mod csv;
 pub use csv::parse_csv;
 
 use crate::spline::{wrap, PeriodicSpline};
+use crate::vehicle::State;
 
 #[derive(Clone, Debug)]
 pub struct Track {
@@ -33,6 +34,14 @@ pub struct PathPoint {
     pub dy: f64,
     pub ddx: f64,
     pub ddy: f64,
+}
+
+impl PathPoint {
+    /// The tangent's angle `Phi = atan2(dy, dx)`, rad in `(-pi, pi]`: the heading of a car
+    /// driving along the centre line.
+    pub fn heading(&self) -> f64 {
+        self.dy.atan2(self.dx)
+    }
 }
 
 /// The centre line sampled on a uniform `theta` grid, for the CasADi layer.
@@ -134,20 +143,34 @@ impl Track {
         })
     }
 
+    /// Centre-line length `L`, m.
     pub fn length(&self) -> f64 {
         self.length
     }
 
+    /// Distinct centre-line points the spline passes through.
     pub fn num_points(&self) -> usize {
         self.knots.len()
     }
 
+    /// Position and its first two derivatives at progress `theta` (m, wrapped into the lap).
     pub fn point(&self, theta: f64) -> PathPoint {
         let s = wrap(theta, self.length);
         let i = self.x.segment(s);
         let (x, dx, ddx) = self.x.eval_in(i, s);
         let (y, dy, ddy) = self.y.eval_in(i, s);
         PathPoint { x, y, dx, dy, ddx, ddy }
+    }
+
+    /// The state of a car on the centre line at `theta` (m), heading along the tangent, moving
+    /// straight ahead at `vx` (m/s): `[X, Y, Phi, vx, 0, 0, 0]`. An error unless `theta` is finite
+    /// and `vx` finite and >= 0.
+    pub fn start_state(&self, theta: f64, vx: f64) -> Result<State<f64>, String> {
+        if !(theta.is_finite() && vx.is_finite() && vx >= 0.0) {
+            return Err(format!("start_state needs finite theta and vx >= 0, got theta {theta}, vx {vx}"));
+        }
+        let p = self.point(theta);
+        Ok([p.x, p.y, p.heading(), vx, 0.0, 0.0, 0.0])
     }
 
     /// `(w_left, w_right)` at `theta`, linearly interpolated between points.
@@ -265,7 +288,7 @@ impl Track {
         for k in 0..n {
             let t = self.length * k as f64 / n as f64;
             let p = self.point(t);
-            let raw = p.dy.atan2(p.dx);
+            let raw = p.heading();
             let phi = match prev_phi {
                 None => raw,
                 Some(q) => q + wrap(raw - q + std::f64::consts::PI, 2.0 * std::f64::consts::PI) - std::f64::consts::PI,
@@ -317,6 +340,21 @@ mod tests {
         // A guess far away is recovered globally.
         let th2 = t.project(px, py, 200.0);
         assert!((th2 - th).abs() < 1e-6);
+    }
+
+    #[test]
+    fn start_state_heads_along_the_tangent() {
+        let t = circle(50.0, 64);
+        let quarter = 0.25 * t.length();
+        let x = t.start_state(quarter, 7.0).unwrap();
+        let p = t.point(quarter);
+        assert_eq!(x, [p.x, p.y, p.dy.atan2(p.dx), 7.0, 0.0, 0.0, 0.0]);
+        // A quarter of the way round a counter-clockwise circle from (50, 0), the car points -x.
+        assert!((x[0].abs() < 1e-3) && (x[1] - 50.0).abs() < 1e-3);
+        assert!((x[2] - std::f64::consts::PI).abs() < 1e-3 || (x[2] + std::f64::consts::PI).abs() < 1e-3);
+        for (theta, vx) in [(f64::NAN, 1.0), (0.0, -1.0), (0.0, f64::INFINITY)] {
+            assert!(t.start_state(theta, vx).unwrap_err().starts_with("start_state needs finite theta and vx >= 0"));
+        }
     }
 
     #[test]
