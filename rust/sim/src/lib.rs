@@ -1,7 +1,9 @@
 //! admpcc's simulator core: the paper's car (`vehicle`), its discretisation with exact Jacobians
 //! (`integrator`), tracks (`track`), friction surface maps (`surface`), one car (`sim`) and many
-//! cars in parallel (`batch`); the MPCC's reference path (`reference`); for its smoothed problem `P_j`, the stage-wise KKT solve
-//! (`kkt`) and Newton's method (`interior`) on its compiled CasADi functions (`casadi`). Pure Rust; the Python binding lives in `python.rs` alone.
+//! cars in parallel (`batch`); the MPCC's reference path (`reference`); for its smoothed problem
+//! `P_j`, the stage-wise KKT solve (`kkt`) and Newton's method (`interior`) on its compiled CasADi
+//! functions (`casadi`). Pure Rust; the Python binding (feature `python`) lives in `python/`
+//! alone and only converts arguments, results and errors.
 
 pub mod batch;
 pub mod casadi;

@@ -1,0 +1,39 @@
+//! The pyo3 binding `admpcc._sim`: a thin typed layer over the pure Rust core. Every bad input
+//! becomes a Python `ValueError`/`TypeError` naming the field; heavy batch work releases the GIL.
+//!
+//! One file per concern: `convert` (arrays, argument checks, errors), `vehicle` (parameters and
+//! model functions), `track` (track, surface map, reference path), `sim` (one car and a batch),
+//! `smoothed` (the smoothed MPCC's KKT matrix and Newton solve). The dicts the functions return
+//! and take are described key by key in `python/admpcc/_sim.pyi`.
+
+mod convert;
+mod sim;
+mod smoothed;
+mod track;
+mod vehicle;
+
+use crate::vehicle::{NETA, NU, NX};
+use pyo3::prelude::*;
+
+#[pymodule]
+fn _sim(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(vehicle::eta_from_mu, m)?)?;
+    m.add_function(wrap_pyfunction!(vehicle::effective_peak_friction, m)?)?;
+    m.add_function(wrap_pyfunction!(vehicle::dynamics, m)?)?;
+    m.add_function(wrap_pyfunction!(vehicle::tyre_friction, m)?)?;
+    m.add_function(wrap_pyfunction!(vehicle::rk4_step, m)?)?;
+    m.add_function(wrap_pyfunction!(vehicle::step_jacobians, m)?)?;
+    m.add_class::<track::Track>()?;
+    m.add_class::<track::SurfaceMap>()?;
+    m.add_class::<sim::Sim>()?;
+    m.add_class::<sim::BatchSim>()?;
+    m.add_class::<track::Reference>()?;
+    m.add_class::<smoothed::Kkt>()?;
+    m.add_class::<smoothed::PjNewton>()?;
+    m.add("NewtonFailure", m.py().get_type::<convert::NewtonFailure>())?;
+    m.add("SingularKKT", m.py().get_type::<convert::SingularKKT>())?;
+    m.add("NX", NX)?;
+    m.add("NU", NU)?;
+    m.add("NETA", NETA)?;
+    Ok(())
+}
