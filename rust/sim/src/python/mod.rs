@@ -23,6 +23,7 @@ fn _sim(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(vehicle::tyre_friction, m)?)?;
     m.add_function(wrap_pyfunction!(vehicle::rk4_step, m)?)?;
     m.add_function(wrap_pyfunction!(vehicle::step_jacobians, m)?)?;
+    m.add_class::<vehicle::VehicleParams>()?;
     m.add_class::<track::Track>()?;
     m.add_class::<track::SurfaceMap>()?;
     m.add_class::<sim::Sim>()?;
