@@ -12,6 +12,7 @@ mod smoothed;
 mod track;
 mod vehicle;
 
+use crate::casadi::{LANES_HESS_L, LANES_JAC_G, LANES_SIZES, LANES_WIDTH, LIBRARY_PREFIX, NLP_F, NLP_GRAD_F};
 use crate::vehicle::{NETA, NU, NX};
 use pyo3::prelude::*;
 
@@ -36,5 +37,11 @@ fn _sim(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("NX", NX)?;
     m.add("NU", NU)?;
     m.add("NETA", NETA)?;
+    // The C interface of the MPCC's compiled library (`casadi`), for the Python generators.
+    for (name, value) in [("LIBRARY_PREFIX", LIBRARY_PREFIX), ("NLP_F", NLP_F), ("NLP_GRAD_F", NLP_GRAD_F),
+                          ("LANES_JAC_G", LANES_JAC_G), ("LANES_HESS_L", LANES_HESS_L),
+                          ("LANES_SIZES", LANES_SIZES), ("LANES_WIDTH", LANES_WIDTH)] {
+        m.add(name, value)?;
+    }
     Ok(())
 }
