@@ -9,7 +9,7 @@ impl StageKkt {
     /// `x_s = x / D`, `b_s = D b`): the condition estimate `|K_s|_1 |x_s|_1 / |b_s|_1` of the
     /// last column and the relative residual `|K_s x_s - b_s|_F / (|K_s|_F |x_s|_F + |b_s|_F)`
     /// of all columns. Unequilibrated, the residual would be measured against barrier entries
-    /// near 1e13 and say nothing (about 1e-25 for every solve of a label).
+    /// near 1e13 and be negligible whatever the error in the rows of small entries.
     pub fn check(&self, b: &[f64], x: &[f64], cols: usize) -> Result<(f64, f64), String> {
         let dim = self.dim;
         if self.data.is_empty() || cols == 0 || b.len() != dim * cols || x.len() != dim * cols {
