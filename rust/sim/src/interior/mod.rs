@@ -1,13 +1,38 @@
-//! Newton's method on the smoothed MPCC `P_j`: the primal-dual interior-point iteration with a
-//! fixed barrier `eps1` of `admpcc.interior` (whose docstring derives it and explains each rule),
-//! run here so that a Newton step costs the compiled functions and the stage-wise KKT solve
-//! (`kkt`) and nothing else.
+//! Newton's method on the smoothed MPCC `P_j`: a primal-dual interior-point iteration whose
+//! barrier ends at the fixed `eps1` of `P_j`, run here so that a Newton step costs the compiled
+//! functions (`Oracle`) and the stage-wise KKT solve (`kkt`) and nothing else.
 //!
 //! Notation: `z` the NLP's variables, `lam` the multipliers of its equality rows, one distance
 //! `d_i(z) = sign_i (value_i - bound_i) > 0` per inequality (rows `rows` of `g`, then bounded
 //! variables `xb`), slacks `s` and multipliers `beta` per inequality, `mu` the barrier.
+//!
+//! - Start (`Newton::inside`): `z` moved strictly inside. Without `beta`, each inequality closer
+//!   than its `floor` goes to that distance; with the barrier multipliers `beta` of the `P_j`
+//!   solution `z` came from, each one closer than half its distance there (`eps1 / beta`, at
+//!   most `restore`) goes back to it. Variables are clipped; rows of `g` move by raising their
+//!   slack (a variable bounded below only that enters no equality row), since parameter
+//!   changes move the rows, not the slacks. The cap `restore`: a row far from its bound at that
+//!   solution is inactive, and restoring it would move an exact-penalty slack a long way that
+//!   the iteration then has to undo. Then `s = max(d(z), floor)` and `beta` from the given
+//!   `beta`, else the solver's `dual`, at least `mu / s`.
+//! - Continuation (`mu0`): the barrier starts at `mu0` and is divided by 10 whenever the
+//!   residual of its problem is below `10 mu`, down to `eps1`. Its start first moves each slack
+//!   `s < mu / beta` out to `mu / beta` where that move is less than `widen`, so that the rows
+//!   held by large multipliers begin on its central path. Above `eps1` the Hessian is evaluated
+//!   every `CONTINUATION_HESSIAN_EVERY` steps.
+//! - Step: `K` with the barrier weights `beta / s` and the Hessian at the primal multipliers
+//!   `mu / s`, with IPOPT's inertia correction (`step.rs`); fraction to the boundary `TAU` on `s`
+//!   (primal) and `beta` (dual, not backtracked); backtracking until the residual norm or the
+//!   merit `f - mu sum log s + nu (|h_eq|_1 + |d - s|_1)` decreases enough (Armijo). Then `s` is
+//!   reset to `d(z)` where positive and `beta` kept within a factor `KAPPA` of `mu / s`.
+//! - Stop, at `mu = eps1`: the exact residual `r` of `P_j` (`beta = eps1 / d`) has `|r|_inf <=
+//!   tol`, or the iteration no longer converges and `r` is at its rounding level
+//!   (`Newton::noise`: the distance of a row is known to `eps_mach (|g| + |b|)`, so its barrier
+//!   term to `eps1 eps_mach (|g| + |b|) / d^2`). Otherwise `Failure::Newton`; a `K` that no
+//!   shift makes usable is `Failure::Singular`.
 
 mod point;
+mod step;
 
 use crate::kkt::{Assembly, StageKkt};
 use point::{inf_norm, Exact, Point};
@@ -15,17 +40,9 @@ use std::time::Instant;
 
 const TAU: f64 = 0.999; // fraction to the boundary a step may use
 const KAPPA: f64 = 1e10; // how far beta may stray from mu / s
-// Inertia correction (IPOPT's rule and constants): the first shift of the Hessian's diagonal,
-// the factors that raise it (the first time, then later) and lower it from one step to the
-// next, its floor and its ceiling.
-const DELTA0: f64 = 1e-4;
-const DELTA_UP_FIRST: f64 = 100.0;
-const DELTA_UP: f64 = 8.0;
-const DELTA_DOWN: f64 = 1.0 / 3.0;
-const DELTA_MIN: f64 = 1e-20;
-const DELTA_MAX: f64 = 1e40;
 // A continuation only has to follow its central path down to eps1, where every step takes the
-// exact Hessian; above it, one Hessian serves 3 steps (8 % less time per label, same iterations).
+// exact Hessian; above it, one Hessian serves this many steps (a cheaper step that still
+// follows the path).
 const CONTINUATION_HESSIAN_EVERY: usize = 3;
 
 /// The functions of the NLP: `f`, its gradient, `g` with its Jacobian's nonzeros, the
@@ -160,10 +177,10 @@ impl<O: Oracle> Newton<O> {
         Ok(())
     }
 
-    /// Newton's method from `(z, lam)` (`admpcc.interior.InteriorPoint._newton` documents the
-    /// start, step, line search and stopping rules): `beta` the barrier multipliers of the
-    /// `P_j` solution the start comes from, else the solver's `dual`, if any; `mu0` the start
-    /// of a barrier continuation.
+    /// Newton's method from `(z, lam)` (the module docs give the start, step, line search and
+    /// stopping rules) at parameters `p` with proximal centre `zc`, to `|r|_inf <= tol` within
+    /// `max_iter` steps: `beta` the barrier multipliers of the `P_j` solution the start comes
+    /// from, else the solver's `dual`, if any; `mu0` the start of a barrier continuation.
     #[allow(clippy::too_many_arguments)]
     pub fn solve(&mut self, z: &[f64], lam: &[f64], p: &[f64], zc: &[f64], tol: f64, max_iter: usize,
                  beta: Option<&[f64]>, dual: Option<&[f64]>, mu0: Option<f64>) -> Result<Solution, Failure> {
@@ -281,36 +298,6 @@ impl<O: Oracle> Newton<O> {
         Err(Failure::Newton(format!("no convergence in {it} iterations, |r|_inf {inf:.2e}")))
     }
 
-    /// Factorises `K` (in `self.data`), its Hessian block shifted by `delta I` where that is
-    /// needed for the inertia of a minimum (IPOPT's inertia correction: the step is then a
-    /// descent direction of the barrier problem where the Hessian is not convex along the
-    /// rows, which the tyre and look-ahead rows make it, instead of heading for a saddle).
-    fn factor_with_inertia(&mut self) -> Result<(), Failure> {
-        let mut last = self.kkt.factor(&self.data);
-        if last.is_ok() && self.kkt.positive() {
-            return Ok(());
-        }
-        let mut delta = if self.delta == 0.0 { DELTA0 } else { (DELTA_DOWN * self.delta).max(DELTA_MIN) };
-        let mut applied = 0.0;
-        loop {
-            for &k in self.assembly.diagonal() {
-                self.data[k] += delta - applied;
-            }
-            applied = delta;
-            self.work.corrections += 1;
-            last = self.kkt.factor(&self.data);
-            if last.is_ok() && self.kkt.positive() {
-                self.delta = delta;
-                return Ok(());
-            }
-            delta *= if self.delta == 0.0 { DELTA_UP_FIRST } else { DELTA_UP };
-            if delta > DELTA_MAX {
-                let why = last.err().unwrap_or_else(|| "no shift of the Hessian gives it the inertia of a minimum".into());
-                return Err(Failure::Singular(format!("KKT matrix is singular: {why}")));
-            }
-        }
-    }
-
     /// The implicit function theorem's solve at a solution (`z` with the multipliers `on_g` on
     /// `g`, the Jacobian's nonzeros `jnz` and the distances `d` there): `K^-1 b` into `b` (`cols`
     /// columns, row after row) with `K`'s exact barrier weights `eps1 / d^2`, and Remark 1's
@@ -341,37 +328,5 @@ impl<O: Oracle> Newton<O> {
         let noise = self.noise(&pt, &mut ex);
         Solution { z: pt.z, lam, iterations, inf: ex.inf, norm: ex.norm, noise, on_g: ex.on_g,
                    jnz: pt.jnz, d: pt.d }
-    }
-
-    /// Backtracking from the fraction-to-boundary step: `(alpha, point, norm)` or `None`.
-    #[allow(clippy::too_many_arguments)]
-    fn line_search(&mut self, pt: &Point, lam: &[f64], s: &[f64], beta_t: &[f64], norm: f64,
-                   step: (&[f64], &[f64], &[f64]), nu: f64, mu: f64, p: &[f64], zc: &[f64])
-                   -> Result<Option<(f64, Point, f64)>, Failure> {
-        let (dz, dlam, ds) = step;
-        let l1 = |pt: &Point, s: &[f64]| -> f64 {
-            pt.h_eq.iter().map(|h| h.abs()).sum::<f64>() + pt.d.iter().zip(s).map(|(d, s)| (d - s).abs()).sum::<f64>()
-        };
-        let log_s = |s: &[f64]| s.iter().map(|v| v.ln()).sum::<f64>();
-        let infeas = l1(pt, s);
-        let merit = pt.f0 - mu * log_s(s) + nu * infeas;
-        let slope = pt.grad0.iter().zip(dz).map(|(g, d)| g * d).sum::<f64>()
-            - mu * ds.iter().zip(s).map(|(d, s)| d / s).sum::<f64>() - nu * infeas;
-        let longest = step_to_boundary(s, ds);
-        let mut alpha = longest;
-        while alpha >= 1e-8 * longest {
-            let z: Vec<f64> = pt.z.iter().zip(dz).map(|(z, d)| z + alpha * d).collect();
-            if let Some(trial) = self.evaluate(&z, p, zc)? {
-                let s_t: Vec<f64> = s.iter().zip(ds).map(|(s, d)| s + alpha * d).collect();
-                let lam_t: Vec<f64> = lam.iter().zip(dlam).map(|(l, d)| l + alpha * d).collect();
-                let t_norm = self.ip_norm(&trial, &lam_t, &s_t, beta_t, mu);
-                let t_merit = trial.f0 - mu * log_s(&s_t) + nu * l1(&trial, &s_t);
-                if t_norm <= (1.0 - 1e-4 * alpha) * norm || (slope < 0.0 && t_merit <= merit + 1e-4 * alpha * slope) {
-                    return Ok(Some((alpha, trial, t_norm)));
-                }
-            }
-            alpha /= 2.0;
-        }
-        Ok(None)
     }
 }

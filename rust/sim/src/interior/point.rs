@@ -74,7 +74,7 @@ impl<O: Oracle> Newton<O> {
         values.zip(st.sign.iter().zip(&st.bound)).map(|(v, (s, b))| s * (v - b)).collect()
     }
 
-    /// `z` moved strictly inside, evaluated (`admpcc.interior.InteriorPoint._newton`). Without
+    /// `z` moved strictly inside, evaluated (the start rule of `super`'s docs). Without
     /// `beta`: each inequality closer than `floor` goes to that distance; with the barrier
     /// multipliers `beta` of the `P_j` solution `z` came from, each one closer than half its
     /// distance there (`eps1 / beta`, at most `restore`) goes back to it. Variables by
@@ -186,7 +186,8 @@ impl<O: Oracle> Newton<O> {
             if !(STALL < inf && inf <= NOISE_MAX) {
                 return STALL;
             }
-            // Rounding of the barrier terms: d is known to eps_mach (|g| + |b|) (admpcc.interior).
+            // Rounding of the barrier terms: d is known to eps_mach (|g| + |b|) (`super`'s docs),
+            // 100 roundings allowed.
             let spread: Vec<f64> = pt.d.iter().zip(self.st.sign.iter().zip(&self.st.bound))
                 .map(|(&d, (&s, &b))| 100.0 * 2.2e-16 * eps1 * ((s * d + b).abs() + b.abs()) / (d * d)).collect();
             let abs_j: Vec<f64> = pt.jnz.iter().map(|v| v.abs()).collect();

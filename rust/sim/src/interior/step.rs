@@ -1,0 +1,79 @@
+//! One Newton step's linear algebra and line search (`super`'s notation): the factorisation of
+//! `K` with IPOPT's inertia correction, and the backtracking along the step.
+
+use super::point::Point;
+use super::{step_to_boundary, Failure, Newton, Oracle};
+
+// Inertia correction (IPOPT's rule and constants): the first shift of the Hessian's diagonal,
+// the factors that raise it (the first time, then later) and lower it from one step to the
+// next, its floor and its ceiling.
+const DELTA0: f64 = 1e-4;
+const DELTA_UP_FIRST: f64 = 100.0;
+const DELTA_UP: f64 = 8.0;
+const DELTA_DOWN: f64 = 1.0 / 3.0;
+const DELTA_MIN: f64 = 1e-20;
+const DELTA_MAX: f64 = 1e40;
+
+impl<O: Oracle> Newton<O> {
+    /// Factorises `K` (in `self.data`), its Hessian block shifted by `delta I` where that is
+    /// needed for the inertia of a minimum (IPOPT's inertia correction: the step is then a
+    /// descent direction of the barrier problem where the Hessian is not convex along the
+    /// rows, which the tyre and look-ahead rows make it, instead of heading for a saddle).
+    pub(super) fn factor_with_inertia(&mut self) -> Result<(), Failure> {
+        let mut last = self.kkt.factor(&self.data);
+        if last.is_ok() && self.kkt.positive() {
+            return Ok(());
+        }
+        let mut delta = if self.delta == 0.0 { DELTA0 } else { (DELTA_DOWN * self.delta).max(DELTA_MIN) };
+        let mut applied = 0.0;
+        loop {
+            for &k in self.assembly.diagonal() {
+                self.data[k] += delta - applied;
+            }
+            applied = delta;
+            self.work.corrections += 1;
+            last = self.kkt.factor(&self.data);
+            if last.is_ok() && self.kkt.positive() {
+                self.delta = delta;
+                return Ok(());
+            }
+            delta *= if self.delta == 0.0 { DELTA_UP_FIRST } else { DELTA_UP };
+            if delta > DELTA_MAX {
+                let why = last.err().unwrap_or_else(|| "no shift of the Hessian gives it the inertia of a minimum".into());
+                return Err(Failure::Singular(format!("KKT matrix is singular: {why}")));
+            }
+        }
+    }
+
+    /// Backtracking from the fraction-to-boundary step: `(alpha, point, norm)` or `None`.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn line_search(&mut self, pt: &Point, lam: &[f64], s: &[f64], beta_t: &[f64], norm: f64,
+                   step: (&[f64], &[f64], &[f64]), nu: f64, mu: f64, p: &[f64], zc: &[f64])
+                   -> Result<Option<(f64, Point, f64)>, Failure> {
+        let (dz, dlam, ds) = step;
+        let l1 = |pt: &Point, s: &[f64]| -> f64 {
+            pt.h_eq.iter().map(|h| h.abs()).sum::<f64>() + pt.d.iter().zip(s).map(|(d, s)| (d - s).abs()).sum::<f64>()
+        };
+        let log_s = |s: &[f64]| s.iter().map(|v| v.ln()).sum::<f64>();
+        let infeas = l1(pt, s);
+        let merit = pt.f0 - mu * log_s(s) + nu * infeas;
+        let slope = pt.grad0.iter().zip(dz).map(|(g, d)| g * d).sum::<f64>()
+            - mu * ds.iter().zip(s).map(|(d, s)| d / s).sum::<f64>() - nu * infeas;
+        let longest = step_to_boundary(s, ds);
+        let mut alpha = longest;
+        while alpha >= 1e-8 * longest {
+            let z: Vec<f64> = pt.z.iter().zip(dz).map(|(z, d)| z + alpha * d).collect();
+            if let Some(trial) = self.evaluate(&z, p, zc)? {
+                let s_t: Vec<f64> = s.iter().zip(ds).map(|(s, d)| s + alpha * d).collect();
+                let lam_t: Vec<f64> = lam.iter().zip(dlam).map(|(l, d)| l + alpha * d).collect();
+                let t_norm = self.ip_norm(&trial, &lam_t, &s_t, beta_t, mu);
+                let t_merit = trial.f0 - mu * log_s(&s_t) + nu * l1(&trial, &s_t);
+                if t_norm <= (1.0 - 1e-4 * alpha) * norm || (slope < 0.0 && t_merit <= merit + 1e-4 * alpha * slope) {
+                    return Ok(Some((alpha, trial, t_norm)));
+                }
+            }
+            alpha /= 2.0;
+        }
+        Ok(None)
+    }
+}
