@@ -129,8 +129,8 @@ class VehicleParams:
     def __eq__(self, value: object, /) -> bool: ...
     def __hash__(self) -> int: ...
 
-# Any object with VehicleParams' attributes is accepted where ``params=`` is (the dataclass
-# admpcc.vehicle.VehicleParams among them); None means the defaults.
+# Any object with VehicleParams' attributes is accepted where ``params=`` is; None means the
+# defaults.
 _ParamsLike: TypeAlias = VehicleParams | Any
 
 def eta_from_mu(mu: float) -> NDArray[np.float64]: ...

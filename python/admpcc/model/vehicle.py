@@ -3,12 +3,10 @@
 State ``x = [X, Y, phi, vx, vy, r, delta]`` (m, m, rad, m/s, m/s, rad/s, rad), input
 ``u = [ddelta, Fa]`` (steering rate rad/s, drive force N), road-surface parameters
 ``eta = [Dr, Cr, Br, Df, Cf, Bf, Ca]`` (rear then front Pacejka D, C, B, and the drive gain).
-The formulas live in the Rust core (``admpcc._sim``); this module holds the configuration.
+The formulas and the vehicle's parameters live in the Rust core (``admpcc._sim``).
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -20,54 +18,14 @@ ETA_NAMES = ("Dr", "Cr", "Br", "Df", "Cf", "Bf", "Ca")
 NX, NU, NETA = len(STATE_NAMES), len(INPUT_NAMES), len(ETA_NAMES)
 
 
-@dataclass(frozen=True)
-class VehicleParams:
-    """Vehicle parameters; defaults are the paper's car.
-
-    ``delta_max``, ``ddelta_max`` and ``accel_max`` are the actuator limits
-    (|Fa| <= accel_max * m). Below ``v_kin_hi`` the plant blends into a kinematic bicycle
-    (fully kinematic below ``v_kin_lo``; ``vy`` and ``r`` relax to their kinematic values with
-    time constant ``tau_kin``) and below ``v_stop`` the resisting forces fade out so a stopped car
-    stays stopped; at ``vx >= v_kin_hi`` the model is exactly the paper's.
-    """
-
-    m: float = 1225.887
-    Iz: float = 1560.3729
-    lf: float = 0.88392
-    lr: float = 1.50876
-    Cr0: float = 2.3451
-    Cr2: float = 0.0095
-    g: float = 9.81
-    delta_max: float = 0.4189
-    ddelta_max: float = 0.4
-    accel_max: float = 3.5
-    v_kin_lo: float = 0.5
-    v_kin_hi: float = 1.5
-    v_stop: float = 0.5
-    tau_kin: float = 0.05
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not isinstance(value, (int, float)) or isinstance(value, bool):
-                raise TypeError(f"VehicleParams.{f.name} must be a number, got {type(value).__name__}")
-        # The Rust core owns the validation rules; run them once here for an early, named error.
-        _sim.eta_from_mu(1.0)
-        _sim.effective_peak_friction(_sim.eta_from_mu(1.0), self)
-
-    @property
-    def L(self) -> float:
-        """Wheelbase lf + lr, m."""
-        return self.lf + self.lr
-
-    @property
-    def fa_max(self) -> float:
-        """Drive/brake force limit, N."""
-        return self.accel_max * self.m
-
-    def axle_loads(self) -> tuple[float, float]:
-        """Static loads (Fz_f, Fz_r), N."""
-        return self.m * self.g * self.lr / self.L, self.m * self.g * self.lf / self.L
+VehicleParams = _sim.VehicleParams
+"""The paper's car: mass, inertia, geometry, resistances and actuator limits (SPEC §1), one
+frozen record with keyword construction, ``replace(**changes)`` and ``field_names()``. Its field
+list, defaults, units and validation are the Rust core's (``rust/sim/src/vehicle.rs``), written
+once there. Below ``v_kin_hi`` the plant blends into a kinematic bicycle (fully kinematic below
+``v_kin_lo``; ``vy`` and ``r`` relax to their kinematic values with time constant ``tau_kin``)
+and below ``v_stop`` the resisting forces fade out; at ``vx >= v_kin_hi`` the model is exactly
+the paper's."""
 
 
 def eta_from_mu(mu: float) -> np.ndarray:

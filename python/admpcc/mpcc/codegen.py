@@ -16,6 +16,8 @@ from pathlib import Path
 
 import casadi as ca
 
+from .. import _sim
+
 # -O2 with the host's instructions (vector units, FMA); the cache key holds what "native" means
 # on this machine. No -ffast-math: finite-math would hide NaNs.
 _CFLAGS = ("-O2",)
@@ -56,8 +58,8 @@ def compiled_library(solver: ca.Function, replace: dict | None = None, extra: st
     """
     replace = replace or {}
     # The file name prefixes the library's symbols; the Rust core (casadi.rs) checks its
-    # mpcc_nlp_casadi_int_size before calling the functions in place.
-    gen = ca.CodeGenerator("mpcc_nlp.c", {"with_header": False})
+    # <prefix>_casadi_int_size before calling the functions in place.
+    gen = ca.CodeGenerator(f"{_sim.LIBRARY_PREFIX}.c", {"with_header": False})
     gen.add(solver.oracle())
     for name in solver.get_function():
         gen.add(replace.get(name) or solver.get_function(name))

@@ -99,9 +99,8 @@ class StageNLP:
         for kind in _KINDS:
             syms, cost, rows = _stage(kind, config, params, step)
             g = ca.vertcat(*[e for e, _, _ in rows])
-            # cse: each sine once in the C (a middle stage's Jacobian called sin 108 times, 45
-            # with it; its Hessian 213): gcc merged the scalar calls itself, not the vector
-            # math library's of admpcc.lanes.
+            # cse: each sine once in the C; gcc merges repeated scalar calls itself, but not the
+            # vector math library's calls of admpcc.mpcc.lanes.
             diff = {"is_diff_in": [True, True, True, True, False, True], "cse": True}
             names = ["z", "w", "z_next", "pc", "eta", "ref"]
             # Cost and rows apart: the objective and its gradient then skip the dynamics.

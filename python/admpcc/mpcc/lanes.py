@@ -28,6 +28,7 @@ import warnings
 import casadi as ca
 import numpy as np
 
+from .. import _sim
 from ..model import eta_from_mu
 
 _LANE_MATH = ("sin", "cos", "tan", "atan", "atan2", "casadi_sq")  # each has a v<name> below
@@ -278,12 +279,12 @@ def source(stages, jac: ca.Function, hess: ca.Function) -> str:
              "LANES_OUT": max(sum(f.nnz_out(k) for k in range(f.n_out())) for f in fns)}
     return (scalar.dump() + "".join(f"#define {k} {v}\n" for k, v in sizes.items()) + _VECTOR + _RUN
             + tables + _table("jac_ones", ones) + f"""
-CASADI_SYMBOL_EXPORT int lanes_width(void) {{ return LANES; }}
-CASADI_SYMBOL_EXPORT int lanes_sizes(long long* out) {{
+CASADI_SYMBOL_EXPORT int {_sim.LANES_WIDTH}(void) {{ return LANES; }}
+CASADI_SYMBOL_EXPORT int {_sim.LANES_SIZES}(long long* out) {{
   out[0] = NX; out[1] = NP; out[2] = NG; out[3] = {len(jac_at)}; out[4] = {len(hess_at)};
   return 0;
 }}
-CASADI_SYMBOL_EXPORT int lanes_jac_g(const double* x, const double* p, double* g, double* jac) {{
+CASADI_SYMBOL_EXPORT int {_sim.LANES_JAC_G}(const double* x, const double* p, double* g, double* jac) {{
   double src[NSRC], w[SZW + 1];
   double* dst[2] = {{g, jac}};
   memcpy(src, x, sizeof(double) * NX);
@@ -292,7 +293,7 @@ CASADI_SYMBOL_EXPORT int lanes_jac_g(const double* x, const double* p, double* g
   for (int k = 0; k < {len(ones)}; k++) jac[jac_ones[k]] = 1.0;
 {calls["jac"]}  return 0;
 }}
-CASADI_SYMBOL_EXPORT int lanes_hess_l(const double* x, const double* p, double sigma, const double* lam,
+CASADI_SYMBOL_EXPORT int {_sim.LANES_HESS_L}(const double* x, const double* p, double sigma, const double* lam,
                                       double* hess) {{
   double src[NSRC], w[SZW + 1];
   double* dst[1] = {{hess}};

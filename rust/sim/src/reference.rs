@@ -1,4 +1,4 @@
-//! The MPCC's reference path (`admpcc.reference.ReferencePath`): the centre line sampled on a
+//! The MPCC's reference path (`admpcc.model.ReferencePath`): the centre line sampled on a
 //! uniform arc-length grid, cubic Hermite between grid points. Evaluated here because the MPCC
 //! and the smoothed problem `P_j` linearise it at every stage of every solve.
 

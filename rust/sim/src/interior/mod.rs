@@ -56,7 +56,7 @@ pub trait Oracle {
     fn sizes(&self) -> (usize, usize, usize);
 }
 
-/// The structure of `P_j` (`admpcc.sensitivity.SmoothedMPCC` builds it).
+/// The structure of `P_j` (`admpcc.smoothed.SmoothedProblem` builds it).
 pub struct Structure {
     pub nz: usize,
     pub eq: Vec<usize>,
@@ -83,9 +83,9 @@ pub struct Structure {
 /// How a solve ended without a solution.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Failure {
-    /// Not converged, or no interior start: `admpcc.interior.NewtonFailure`.
+    /// Not converged, or no interior start: `admpcc.smoothed.NewtonFailure`.
     Newton(String),
-    /// `K` singular: `admpcc.kkt.SingularKKT`.
+    /// `K` singular: `admpcc.smoothed.SingularKKT`.
     Singular(String),
     /// An evaluation failed or a size is wrong.
     Error(String),

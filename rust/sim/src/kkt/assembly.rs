@@ -2,7 +2,7 @@
 
 /// The nonzeros of `K` from those of the Lagrangian's Hessian (`hnz`), of the rows' Jacobian
 /// (`jnz`) and the barrier weights `sigma` (rows of `g`, then bounds of `z`): the map that
-/// `admpcc.kkt.KKTMatrix` builds from the patterns. The values, in this order, each add into
+/// `admpcc.smoothed.KKTMatrix` builds from the patterns. The values, in this order, each add into
 /// `K`'s nonzero `slot[j]`: `hnz[hused]`, their off-diagonal part again (`hoff`, the other
 /// triangle), `sigma_k jnz_a jnz_b` for each `(a, b, k)` of `outer` (the barrier's outer
 /// products on the rows of `g`), the diagonal `eps2 + sum of sigma over the bounds of each

@@ -1,6 +1,6 @@
 //! Stage-wise (Riccati) solve of the KKT system of an optimal control problem: the Newton steps
 //! and the implicit-function-theorem sensitivities of the MPCC's smoothed problem `P_j`
-//! (`admpcc.kkt` assembles the matrix, this module factorises it).
+//! (`admpcc.smoothed.kkt` assembles the matrix, this module factorises it).
 //!
 //! The variables are stages `y_i = (z_i, w_i)`, `i = 0..=N`, contiguous and in order, with a
 //! state part `z_i` of `nx` values first. The matrix is

@@ -22,7 +22,7 @@ pub(super) struct VehicleParams {
     inner: CoreParams,
 }
 
-/// A parameter's value: any real number but a bool (as `admpcc.vehicle.VehicleParams` has it).
+/// A parameter's value: any real number but a bool (the rule of the former Python dataclass).
 fn number(obj: &Bound<'_, PyAny>) -> PyResult<f64> {
     let not_a_number = || PyTypeError::new_err(format!("a vehicle parameter must be a number, got {}", type_name(obj)));
     if obj.is_instance_of::<PyBool>() {
@@ -43,7 +43,7 @@ impl VehicleParams {
 }
 
 /// The `params=` argument of the model functions and the simulators: a `VehicleParams`, any
-/// object with its attributes (the Python dataclass `admpcc.vehicle.VehicleParams`), or None for
+/// object with its attributes, or None for
 /// the defaults; validated (`vehicle::VehicleParams::validate`).
 pub(super) fn read_params(obj: Option<&Bound<'_, PyAny>>) -> PyResult<CoreParams> {
     let Some(o) = obj.filter(|o| !o.is_none()) else {
