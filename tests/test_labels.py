@@ -136,6 +136,11 @@ def test_bad_input_is_a_clear_error_and_writes_nothing(states, tmp_path):
     with pytest.raises(LabelError, match=r"settings hash .* \(H 10 -> 12\)"):
         generate(states, tmp_path / "e", settings=LabelSettings(H=12, iters=2), progress=False)
     assert len(LabelStore(tmp_path / "e").table()) == 1
+    manifest = json.loads((tmp_path / "e" / "manifest.json").read_text())
+    manifest["mpcc"]["r_accel"] = 50.0
+    (tmp_path / "e" / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(LabelError, match=r"MPCC configured otherwise \(r_accel changed"):
+        generate(states, tmp_path / "e", settings=SMALL, progress=False)
     with pytest.raises(LabelError, match="--stride"):
         generate(states, tmp_path / "f", settings=SMALL, stride=0, progress=False)
 

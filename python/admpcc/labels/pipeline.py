@@ -12,6 +12,7 @@ anything is written.
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import sys
 import time
@@ -46,7 +47,16 @@ def prepare(states_dir, settings: LabelSettings):
     return manifest, table, problem, settings_hash(settings, problem)
 
 
-def _check_manifest(store: LabelStore, digest: str, settings: LabelSettings) -> dict | None:
+def mpcc_config(problem: dict, settings: LabelSettings) -> dict:
+    """Every setting of the MPCC whose labels these are (its defaults included), so that a set
+    is never continued with an MPCC the code now configures otherwise."""
+    from ..mpcc import MPCCConfig
+
+    config = dataclasses.asdict(MPCCConfig(T_h=problem["T_h"], dt=problem["dt"], solver=settings.solver))
+    return json.loads(json.dumps(config))  # as the manifest holds it: lists, not tuples
+
+
+def _check_manifest(store: LabelStore, digest: str, settings: LabelSettings, mpcc: dict) -> dict | None:
     old = store.manifest()
     if old is not None and old.get("settings_hash") != digest:
         diffs = [f"{k} {old.get('settings', {}).get(k)!r} -> {v!r}"
@@ -54,6 +64,10 @@ def _check_manifest(store: LabelStore, digest: str, settings: LabelSettings) -> 
         raise LabelError(f"{store.path} holds labels made with settings hash {old.get('settings_hash')}, "
                          f"these settings give {digest} ({', '.join(diffs) or 'the problem or the code constants differ'});"
                          " use another --out, or the settings of that set")
+    if old is not None and old.get("mpcc") not in (None, mpcc):
+        changed = sorted(k for k in mpcc if old["mpcc"].get(k) != mpcc[k])
+        raise LabelError(f"{store.path} holds labels of an MPCC configured otherwise ({', '.join(changed)} changed "
+                         "since): its labels would not be this code's; use another --out")
     return old
 
 
@@ -66,7 +80,8 @@ def generate(states_dir, out, *, settings: LabelSettings = LabelSettings(), stri
     states_manifest, table, problem, digest = prepare(states_dir, settings)
     todo_all = plan(table, stride, limit)
     store = LabelStore(out)
-    old = _check_manifest(store, digest, settings)
+    mpcc = mpcc_config(problem, settings)
+    old = _check_manifest(store, digest, settings, mpcc)
     store.lock()
     try:
         done = store.done_ids()
@@ -84,6 +99,7 @@ def generate(states_dir, out, *, settings: LabelSettings = LabelSettings(), stri
             # Relative to the label set, so that a clone elsewhere reads where its states are.
             manifest["states"]["path"] = os.path.relpath(Path(states_dir).resolve(), store.path.resolve())
             manifest["plan"] = {"stride": stride, "limit": limit, "ids": [s["id"] for s in todo_all]}
+            manifest["mpcc"] = mpcc
             store.write_manifest(manifest)
             run = {"started": now(), "code_version": code_version(), "machine": machine(),
                    "executor": runner.description, "workers": runner.workers, "planned": len(todo)}
