@@ -53,7 +53,7 @@ def test_tables_have_the_expected_columns_and_the_races_numbers(report):
 def test_a_second_run_reuses_the_finished_races(report):
     out, path = report
     before = {p: p.stat().st_mtime_ns for p in (out / "runs").glob("*/summary.json")}
-    from admpcc.reproduce.runner import run_spec
+    from admpcc.runs import run_spec
 
     key = "I-fatrop-mpcc"
     spec = json.loads((out / "runs" / key / "summary.json").read_text())["spec"]

@@ -25,6 +25,12 @@ The description is a TOML file (see ``kart.toml`` for a commented example)::
     spiral_m = 8.0           # optional clothoid entry and exit, default 0
     label = "hairpin 1"      # optional, printed in the segment table
 
+A description may set ``min_radius_m`` (default :data:`MIN_RADIUS_M`) to allow tighter curves:
+a test track of corners below the car's turning radius.  A curve tighter than the track is wide
+folds the drawn inner edge; that is refused unless ``min_radius_m`` is set below the widths
+(the simulator measures the offset from the centre line, so such a corner is a corridor the
+car must take on a wider line).
+
 The centre line starts at the origin heading along +x and is the concatenation of the segments.
 A curve with ``spiral_m = s`` ramps its curvature linearly from 0 to ``1/radius_m`` over ``s``
 metres, holds it, and ramps back to 0 over the last ``s`` metres; its constant part is shortened
@@ -101,7 +107,7 @@ def _number(seg: dict, key: str, where: str, positive: bool = True) -> float:
     return float(value)
 
 
-def _curve_pieces(seg: dict, where: str) -> list[Piece]:
+def _curve_pieces(seg: dict, where: str, min_radius: float = MIN_RADIUS_M) -> list[Piece]:
     unknown = set(seg) - {"type", "radius_m", "angle_deg", "turn", "spiral_m", "label"}
     if unknown:
         raise DesignError(f"{where}: unknown key(s) {sorted(unknown)}")
@@ -110,8 +116,8 @@ def _curve_pieces(seg: dict, where: str) -> list[Piece]:
     spiral = _number(seg, "spiral_m", where, positive=False) if "spiral_m" in seg else 0.0
     if seg.get("turn") not in ("left", "right"):
         raise DesignError(f"{where}: turn: must be 'left' or 'right', got {seg.get('turn')!r}")
-    if radius < MIN_RADIUS_M:
-        raise DesignError(f"{where}: radius_m: {radius} is below the minimum {MIN_RADIUS_M} m")
+    if radius < min_radius:
+        raise DesignError(f"{where}: radius_m: {radius} is below the minimum {min_radius} m")
     k = (1.0 if seg["turn"] == "left" else -1.0) / radius
     constant = angle * radius - spiral
     if spiral < 0 or constant < 0:
@@ -132,6 +138,7 @@ def build_pieces(design: dict) -> list[Piece]:
     segments = design.get("segment")
     if not isinstance(segments, list) or not segments:
         raise DesignError("the description needs a [[segment]] list")
+    min_radius = _min_radius(design)
     pieces: list[Piece | None] = []
     closing: list[tuple[int, float, str]] = []  # (index into pieces, heading, label)
     psi = 0.0
@@ -151,7 +158,7 @@ def build_pieces(design: dict) -> list[Piece]:
                 length = _number(seg, "length_m", where)
                 pieces.append(Piece(length, 0.0, 0.0, seg.get("label", where)))
         elif kind == "curve":
-            for piece in _curve_pieces(seg, where):
+            for piece in _curve_pieces(seg, where, min_radius):
                 pieces.append(piece)
                 psi = float(piece.heading(psi, np.array(piece.length)))
         else:
@@ -177,6 +184,13 @@ def build_pieces(design: dict) -> list[Piece]:
             )
         pieces[index] = Piece(float(length), 0.0, 0.0, label)
     return pieces  # type: ignore[return-value]
+
+
+def _min_radius(design: dict) -> float:
+    """The description's ``min_radius_m`` (> 0), default :data:`MIN_RADIUS_M`."""
+    if "min_radius_m" not in design:
+        return MIN_RADIUS_M
+    return _number(design, "min_radius_m", "min_radius_m")
 
 
 def _walk(pieces: list[Piece | None]) -> list[tuple[np.ndarray, float]]:
@@ -208,14 +222,16 @@ def sample(pieces: list[Piece], spacing: float) -> np.ndarray:
     return xy
 
 
-def check(pieces: list[Piece], xy: np.ndarray, widths: tuple[float, float]) -> None:
-    """Raise DesignError unless the loop is closed, simple, and keeps its stretches apart."""
+def check(pieces: list[Piece], xy: np.ndarray, widths: tuple[float, float],
+          min_radius: float = MIN_RADIUS_M) -> None:
+    """Raise DesignError unless the loop is closed, simple, and keeps its stretches apart; a
+    curve tighter than the widths is allowed only where ``min_radius`` is below them."""
     end_pos, end_psi = _walk(pieces)[-1]
     if np.hypot(*end_pos) > 1e-6 or abs(abs(end_psi) - 2.0 * math.pi) > 1e-9:
         raise DesignError(f"loop does not close: end point {end_pos}, heading {end_psi} rad")
     for piece in pieces:
         k = max(abs(piece.k0), abs(piece.k1))
-        if k > 0 and 1.0 / k <= max(widths):
+        if k > 0 and 1.0 / k <= max(widths) and min_radius > max(widths):
             raise DesignError(f"{piece.label}: radius {1 / k:.2f} m folds the inner track edge")
 
     n = len(xy)
@@ -260,14 +276,15 @@ def generate(description: Path) -> tuple[str, np.ndarray, tuple[float, float], l
     """Read a description and return (name, points, (w_right, w_left), pieces), all checked."""
     with open(description, "rb") as f:
         design = tomllib.load(f)
-    unknown = set(design) - {"name", "spacing_m", "width_right_m", "width_left_m", "segment"}
+    keys = {"name", "spacing_m", "width_right_m", "width_left_m", "min_radius_m", "segment"}
+    unknown = set(design) - keys
     if unknown:
         raise DesignError(f"{description}: unknown key(s) {sorted(unknown)}")
     where = str(description)
     widths = (_number(design, "width_right_m", where), _number(design, "width_left_m", where))
     pieces = build_pieces(design)
     xy = sample(pieces, _number(design, "spacing_m", where))
-    check(pieces, xy, widths)
+    check(pieces, xy, widths, _min_radius(design))
     return str(design.get("name", description.stem)), xy, widths, pieces
 
 

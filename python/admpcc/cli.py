@@ -1,5 +1,5 @@
 """The ``admpcc`` command line: ``race``, ``tracks``, ``mhe``, ``diff``, ``labels``, ``paiml``,
-``reproduce``, ``bench``, ``log``, ``report``.
+``reproduce``, ``sweep``, ``bench``, ``log``, ``report``.
 
 Each sub-command imports what it needs only when it runs, so ``admpcc tracks list`` does not pay
 for CasADi.
@@ -157,10 +157,12 @@ def build_parser() -> argparse.ArgumentParser:
     from .labels.cli import add_parser as add_labels
     from .paiml.cli import add_parser as add_paiml
     from .reproduce.cli import add_parser as add_reproduce
+    from .sweep.cli import add_parser as add_sweep
 
     add_labels(sub)
     add_paiml(sub)
     add_reproduce(sub)
+    add_sweep(sub)
 
     bench = sub.add_parser("bench", help="benchmarks (printing ratios measured side by side)")
     bench.add_argument("what", choices=BENCHMARKS)

@@ -3,9 +3,10 @@
 The run ends when the requested laps are done, when the car crashes (|lateral offset| beyond
 the half width) or, as a safety net, after the time a car crawling at 2 m/s would need.
 Metrics: completed laps, crash and where (``crash_progress_m``: metres of progress since the
-start), lap times, mean ``vx``, mean and max |lateral offset|, compute time per control step
-(everything the controller does), solver failures, and per surface zone the peak friction that
-the controller's ``eta`` implied while the car was in it.
+start) and why (``crash_reason``: a sentence from :mod:`admpcc.crash`, None without a crash), lap
+times, mean ``vx``, mean and max |lateral offset|, compute time per control step (everything the
+controller does), solver failures, and per surface zone the peak friction that the controller's
+``eta`` implied while the car was in it.
 """
 
 from __future__ import annotations
@@ -13,12 +14,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
 
 from ._sim import Sim, SurfaceMap, Track
 from .controllers import Action, Observation, make_controller
+from .crash import explain_crash, steps_from_rows
 from .model import VehicleParams, effective_peak_friction
 from .scenarios import Scenario, load_scenario
 from .tracks import resolve_track
@@ -91,6 +94,8 @@ def summarize(scenario: Scenario, controller_name: str, sim: Sim, surface: Surfa
         "counts": _counts(rows),
         "steps": len(rows),
         "surface_zones": zones,
+        "crash_reason": (explain_crash(steps_from_rows(rows, scenario.dt), sim.track, params)
+                         if sim.crashed else None),
     }
 
 
@@ -195,6 +200,9 @@ def format_summary(s: dict) -> str:
         f"p99 {num(s['compute_ms']['p99'], '{:.2f}')}, max {num(s['compute_ms']['max'], '{:.2f}')}",
         f"solver failures   {s['solver_failures']} of {s['steps']} steps",
     ]
+    if s.get("crash_reason"):
+        lines += textwrap.wrap(s["crash_reason"], 100, initial_indent=f"{'crash reason':<18}",
+                               subsequent_indent=" " * 18)
     lines += [f"{k.replace('_', ' '):<17} {v} of {s['steps']} steps" for k, v in s.get("counts", {}).items()]
     for z in s["surface_zones"]:
         lines.append(f"zone {z['start_m']:.0f}-{z['end_m']:.0f} m   mu {z['mu_true']:.2f}, controller's estimate "

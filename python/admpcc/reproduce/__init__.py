@@ -3,7 +3,7 @@ controller is to other surface layouts.
 
 * :mod:`.paper`: the paper's numbers and ratios.
 * :mod:`.plan`: the races (and the seeded layouts of the robustness table).
-* :mod:`.runner`: the races on an executor, resumable.
+* the races run on an executor, resumably, through :mod:`admpcc.runs`.
 * :mod:`.tables`, :mod:`.analysis`: tables and the written analysis from the summaries.
 * :mod:`.pipeline`: :func:`reproduce`, which ties them into ``report.md``.
 """

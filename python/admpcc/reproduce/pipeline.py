@@ -17,7 +17,6 @@ from ..defaults import SOLVERS
 from ..provenance import code_version, machine, now
 from . import analysis, paper, tables
 from .plan import ZONE_COUNT, ZONE_GAP_M, ZONE_LENGTH_M, ZONE_MU, build_plan
-from .runner import run_plan
 
 QUICK = {"laps": 1, "variants": 2}
 
@@ -68,7 +67,10 @@ def reproduce(out="runs/reproduce", laps: int = 10, solvers=SOLVERS, variants: i
     out.mkdir(parents=True, exist_ok=True)
     started, when = time.perf_counter(), now()
     plan = build_plan(single, multi, laps, list(solvers), variants, seed, _lap_length(multi), controllers, model)
-    results = run_plan(plan, out, executor, workers, scheduler, slurm, progress)
+    from ..runs import run_all
+
+    specs = [{**spec.to_dict(), "plots": spec.log} for spec in plan]
+    results = run_all(specs, out, executor, workers, scheduler, slurm, progress)
     failed = {k: r["error"] for k, r in results.items() if "error" in r}
     ok = {k: r for k, r in results.items() if "error" not in r}
     by_table = {t: [s for s in ok.values() if s["spec"]["table"] == t] for t in ("I", "II", "robust")}

@@ -1,0 +1,45 @@
+"""``admpcc sweep``."""
+
+from __future__ import annotations
+
+import sys
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("sweep", help="the same race on many tracks: a table and a montage of the trajectories")
+    p.add_argument("--tracks", nargs="+", required=True,
+                   help="track names or CSV paths (space- or comma-separated), or 'all' (every track on the "
+                        "search path, `admpcc tracks list`)")
+    p.add_argument("--controller", default="mpcc", choices=["mpcc", "a-mpcc", "diff-mpcc", "ad-mpcc"])
+    p.add_argument("--scenario", default="single-surface",
+                   help="built-in name (quick, kart-multi, single-surface, multi-surface) or a TOML file; "
+                        "its track is replaced by each of --tracks")
+    p.add_argument("--scale", type=float, help="track scale (default: the scenario's)")
+    p.add_argument("--laps", type=int, help="laps per race (default: the scenario's)")
+    p.add_argument("--solver", choices=["fatrop", "ipopt", "both"], help="MPCC solver (default: the scenario's)")
+    p.add_argument("--model", help="PaIML model folder of diff-mpcc and ad-mpcc (default: the shipped one)")
+    p.add_argument("--executor", default="dask", help="dask (default: a local cluster) or serial")
+    p.add_argument("--workers", type=int, help="local Dask workers (default: one per core)")
+    p.add_argument("--scheduler", help="address of a running Dask scheduler")
+    p.add_argument("--slurm", help="TOML file with a [slurm] table")
+    p.add_argument("--out", default="runs/sweep", help="folder for the races, sweep.csv, sweep.md and montage.png")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=main)
+
+
+def main(args) -> int:
+    """Run the sweep, print its Markdown table and the files written; 1 if a race did not run."""
+    from ..executors import ExecutorError
+    from .pipeline import sweep
+
+    solvers = ("fatrop", "ipopt") if args.solver == "both" else (args.solver,)
+    try:
+        result = sweep(args.tracks, args.controller, args.scenario, solvers, args.scale, args.laps, args.model,
+                       args.out, args.executor, args.workers, args.scheduler, args.slurm, progress=not args.quiet)
+    except (ExecutorError, LookupError, ValueError, OSError) as e:
+        print(f"admpcc sweep: {e}", file=sys.stderr)
+        return 2
+    print(result.markdown.read_text())
+    files = [result.csv, result.markdown] + ([result.montage] if result.montage else [])
+    print("wrote " + ", ".join(str(f) for f in files))
+    return 1 if any(r.get("error") for r in result.rows) else 0

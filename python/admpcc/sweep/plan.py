@@ -1,0 +1,108 @@
+"""The races of a sweep: one scenario and controller on each of several tracks, per solver.
+
+Tracks are named as everywhere (:func:`admpcc.tracks.resolve_track`: a name on the search path or
+a CSV path); ``all`` is every track :func:`admpcc.tracks.list_tracks` finds. Every name is
+resolved when the plan is made, so a typo fails before any race runs.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from ..defaults import SOLVERS
+
+ALL = "all"
+"""The ``--tracks`` value that means every track on the search path."""
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """One race of the sweep, everything that decides its outcome.
+
+    ``key`` names its folder ``OUT/runs/KEY``; ``track`` is the name as given (or a CSV path) and
+    ``track_path`` the file it resolved to; ``scenario`` a built-in name or an absolute TOML path;
+    ``scale`` and ``laps`` replace the scenario's where not None; ``model`` is the PaIML model
+    folder of the learned controllers (None: the scenario's, else the shipped one); ``log``
+    writes ``run.mcap`` (the montage is drawn from it).
+    """
+
+    key: str
+    track: str
+    track_path: str
+    controller: str
+    scenario: str
+    solver: str
+    scale: float | None = None
+    laps: int | None = None
+    model: str | None = None
+    log: bool = True
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _names(tracks) -> list[str]:
+    """``tracks`` as a list of names: a comma-separated string or an iterable of such strings."""
+    if isinstance(tracks, str):
+        tracks = [tracks]
+    names = [n.strip() for part in tracks for n in str(part).split(",") if n.strip()]
+    if not names:
+        raise ValueError("--tracks: name at least one track, or 'all'")
+    return names
+
+
+def resolve_tracks(tracks) -> list[tuple[str, Path]]:
+    """``[(name, csv_path)]`` of ``tracks`` (names, paths, or ``all``), in the order given (``all``:
+    :func:`~admpcc.tracks.list_tracks`'s), each once; raises
+    :class:`~admpcc.tracks.TrackNotFoundError` for a name that does not resolve."""
+    from ..tracks import list_tracks, resolve_track
+
+    out: dict[str, Path] = {}
+    for name in _names(tracks):
+        if name == ALL:
+            for entry in list_tracks():
+                out.setdefault(entry.name, entry.path)
+        else:
+            out.setdefault(name, resolve_track(name))
+    return list(out.items())
+
+
+def _key_part(text: str) -> str:
+    """A folder-name-safe form of a track name or path."""
+    stem = Path(text).stem if ("/" in text or text.endswith(".csv")) else text
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", stem) or "track"
+
+
+def plan_sweep(tracks, controller: str, scenario: str, solvers=(None,), scale: float | None = None,
+               laps: int | None = None, model: str | None = None, log: bool = True) -> list[SweepSpec]:
+    """The races of a sweep: every track of ``tracks`` (:func:`resolve_tracks`) with each of
+    ``solvers`` (``None``: the scenario's own). Raises ValueError for a bad scale, lap count,
+    solver or controller, and for two tracks whose keys would collide."""
+    from ..controllers.registry import CONTROLLERS
+    from ..scenarios import BUILTIN_SCENARIOS, load_scenario
+
+    if controller not in CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}")
+    if scale is not None and not scale > 0:
+        raise ValueError(f"--scale must be > 0, got {scale}")
+    if laps is not None and laps < 1:
+        raise ValueError(f"--laps must be >= 1, got {laps}")
+    base = load_scenario(scenario)
+    if scenario not in BUILTIN_SCENARIOS:  # a file: found the same from any worker's folder
+        scenario = str(Path(scenario).expanduser().resolve())
+    solvers = [s or base.controller.solver for s in solvers]
+    for s in solvers:
+        if s not in SOLVERS:
+            raise ValueError(f"unknown solver {s!r}; choose one of {', '.join(SOLVERS)}")
+    plan, seen = [], {}
+    for name, path in resolve_tracks(tracks):
+        part = _key_part(name)
+        if part in seen:
+            raise ValueError(f"tracks {seen[part]!r} and {name!r} would share the folder name {part!r}")
+        seen[part] = name
+        for solver in dict.fromkeys(solvers):
+            plan.append(SweepSpec(f"{part}-{solver}", name, str(path), controller, scenario, solver,
+                                  scale, laps, model, log))
+    return plan
