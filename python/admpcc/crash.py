@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .defaults import DT
+from .model.vehicle import peak_slip, slip_angles
 
 WINDOW_S = 2.0
 """Seconds before the crash that are searched for the corner, the slip and the solver failures."""
@@ -192,16 +193,15 @@ class CrashAnalysis:
 
 
 def _slip_angles(states: np.ndarray, params) -> tuple[np.ndarray, np.ndarray]:
-    """``(alpha_f, alpha_r)`` rad, SPEC §1's restoring convention."""
-    vx = np.maximum(states[:, 3], 1e-3)
-    vy, r, delta = states[:, 4], states[:, 5], states[:, 6]
-    return delta - np.arctan2(vy + params.lf * r, vx), np.arctan2(params.lr * r - vy, vx)
+    """``(alpha_f, alpha_r)`` rad of each row, the speed kept off zero."""
+    x = states.T.copy()
+    x[3] = np.maximum(x[3], 1e-3)
+    return slip_angles(x, params)
 
 
 def _peak_slip(eta: np.ndarray, axle: str) -> np.ndarray:
-    """Slip angle of the magic formula's peak, ``tan(pi / (2 C)) / B``, rad, per row of ``eta``."""
-    c, b = (eta[:, 1], eta[:, 2]) if axle == "rear" else (eta[:, 4], eta[:, 5])
-    return np.tan(np.pi / (2 * c)) / b
+    """The peak slip angle of an axle, rad, per row of ``eta``."""
+    return peak_slip(eta[:, 1], eta[:, 2]) if axle == "rear" else peak_slip(eta[:, 4], eta[:, 5])
 
 
 class _Centreline:

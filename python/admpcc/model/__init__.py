@@ -25,5 +25,5 @@ from .vehicle import (
 
 __all__ = [
     "ETA_GT", "ETA_NAMES", "INPUT_NAMES", "NETA", "NU", "NX", "ReferencePath", "STATE_NAMES",
-    "VehicleParams", "effective_peak_friction", "eta_from_mu", "tyre_friction",
+    "VehicleParams", "effective_peak_friction", "eta_from_mu", "peak_slip", "slip_angles", "tyre_friction",
 ]

@@ -41,19 +41,12 @@ from dataclasses import dataclass
 import casadi as ca
 
 from ..defaults import DT, M_MPCC
-from .vehicle import NETA, NU, NX, VehicleParams
+from .vehicle import NETA, NU, NX, VehicleParams, slip_angles
 
 
 def default_params() -> VehicleParams:
     """The paper's car. Any object with ``m, Iz, lf, lr, Cr0, Cr2, g`` serves as ``params``."""
     return VehicleParams()
-
-
-def slip_angles(x, params):
-    """Front and rear slip angles ``(alpha_f, alpha_r)`` of state ``x``, rad, in the restoring
-    convention: a positive slip angle produces a force towards the slip (SPEC §1)."""
-    vx, vy, r, delta = x[3], x[4], x[5], x[6]
-    return delta - ca.atan2(vy + params.lf * r, vx), ca.atan2(params.lr * r - vy, vx)
 
 
 def dynamics(x, u, eta, params=None):
@@ -65,7 +58,7 @@ def dynamics(x, u, eta, params=None):
     wheelbase = p.lf + p.lr
     fz_f = p.m * p.g * p.lr / wheelbase
     fz_r = p.m * p.g * p.lf / wheelbase
-    alpha_f, alpha_r = slip_angles(x, p)
+    alpha_f, alpha_r = slip_angles(x, p, ca.atan2)
     ffy = fz_f * df_ * ca.sin(cf_ * ca.atan(bf_ * alpha_f))
     fry = fz_r * dr_ * ca.sin(cr_ * ca.atan(br_ * alpha_r))
     fx = ca_ * fa - p.Cr0 - p.Cr2 * vx**2

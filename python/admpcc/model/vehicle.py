@@ -28,6 +28,19 @@ and below ``v_stop`` the resisting forces fade out; at ``vx >= v_kin_hi`` the mo
 the paper's."""
 
 
+def slip_angles(x, params, atan2=np.arctan2):
+    """Front and rear slip angles ``(alpha_f, alpha_r)`` of state ``x`` (rows along its first
+    axis), rad, in the restoring convention: a positive slip angle produces a force towards the
+    slip (SPEC §1). ``atan2``: numpy's, or CasADi's for symbolic states."""
+    vx, vy, r, delta = x[3], x[4], x[5], x[6]
+    return delta - atan2(vy + params.lf * r, vx), atan2(params.lr * r - vy, vx)
+
+
+def peak_slip(C, B, tan=np.tan, factor: float = 1.0):
+    """``factor`` times the slip angle of the magic formula's peak, ``tan(pi / (2 C)) / B``, rad."""
+    return factor * tan(np.pi / (2 * C)) / B
+
+
 def eta_from_mu(mu: float) -> np.ndarray:
     """``eta(mu_max)``: D = mu_max, C = 1.6411, B = 22.303 / (C mu_max) on both axles, Ca = 0.9459."""
     return _sim.eta_from_mu(float(mu))

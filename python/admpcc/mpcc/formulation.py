@@ -24,7 +24,7 @@ import numpy as np
 
 from ..model import NETA, NU, NX
 from ..model.reference import contour_lag
-from ..model.twin import slip_angles
+from ..model.vehicle import peak_slip, slip_angles
 
 NZ = NX + 1  # stage state: vehicle state and theta
 NW = NU + 3  # stage input: ddelta, Fa/m, v, edge slack, tyre slack
@@ -60,9 +60,9 @@ def _stage(kind: str, config, params, step):
     else:
         # Slip angles limited at the peak of D sin(C atan(B alpha)): beyond it a tyre gives less
         # grip, only scrub, which the plan would otherwise use as a brake.
-        peak_r = c.slip_factor * ca.tan(np.pi / (2 * eta[1])) / eta[2]
-        peak_f = c.slip_factor * ca.tan(np.pi / (2 * eta[4])) / eta[5]
-        a_f, a_r = slip_angles(xi, params)
+        peak_r = peak_slip(eta[1], eta[2], ca.tan, c.slip_factor)
+        peak_f = peak_slip(eta[4], eta[5], ca.tan, c.slip_factor)
+        a_f, a_r = slip_angles(xi, params, ca.atan2)
         rows += [(e_c - s - wr, -np.inf, -c.boundary_margin),
                  (-e_c - s - wl, -np.inf, -c.boundary_margin),
                  (ca.vertcat(a_f, -a_f) - s_t - peak_f, -np.inf, 0.0),
