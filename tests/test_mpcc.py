@@ -157,12 +157,27 @@ def test_stage_derivatives_equal_casadis_own(stadium, fatrop, solver):
             assert np.max(np.abs(a - b)) <= 1e-10 * max(1.0, np.max(np.abs(b)))
 
 
+def _entry(lib, name: str, args, outs) -> None:
+    """CasADi's entry point ``name`` of ``lib`` called as a solver calls it: ``args`` and ``outs``
+    arrays or ``None`` (not wanted), work arrays of the sizes ``name_work`` asks for."""
+    sizes = [ctypes.c_longlong() for _ in range(4)]
+    assert getattr(lib, f"{name}_work")(*map(ctypes.byref, sizes)) == 0
+    n_arg, n_res, n_iw, n_w = (max(s.value, 4) for s in sizes)
+    arg = (ctypes.c_void_p * n_arg)(*[None if a is None else a.ctypes.data for a in args])
+    res = (ctypes.c_void_p * n_res)(*[None if o is None else o.ctypes.data for o in outs])
+    iw, w = np.zeros(n_iw, dtype=np.int64), np.zeros(n_w)
+    assert getattr(lib, name)(arg, res, ctypes.c_void_p(iw.ctypes.data), ctypes.c_void_p(w.ctypes.data), 0) == 0
+
+
 @pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
-def test_lanes_give_the_compiled_derivatives(stadium, fatrop, solver):
+def test_lanes_give_the_uncompiled_derivatives(stadium, fatrop, solver):
     """The library's lanes_jac_g and lanes_hess_l (admpcc.mpcc.lanes: several stages per vector
-    instruction, the P_j Newton iteration's) give the nonzeros of its nlp_jac_g and nlp_hess_l,
-    at a perturbed plan with random multipliers."""
+    instruction) give CasADi's derivatives of the uncompiled NLP, the Lagrangian's gradient
+    included, at a perturbed plan with random multipliers; so do its entry points nlp_jac_g and
+    nlp_hess_l (which run them for the solvers) called with the outputs each solver wants, and
+    an output not wanted changes none of the others."""
     mpcc = fatrop if solver == "fatrop" else MPCC(stadium, MPCCConfig(solver=solver))
+    reference = MPCC(stadium, MPCCConfig(solver=solver, compiled=False)).nlp()
     nlp = mpcc.nlp()
     rng = np.random.default_rng(4)
     x0 = np.array([0.0, 0.3, 0.02, 14.0, 0.4, 0.1, 0.03])
@@ -175,15 +190,30 @@ def test_lanes_give_the_compiled_derivatives(stadium, fatrop, solver):
     assert lib.lanes_sizes(ctypes.c_void_p(sizes.ctypes.data)) == 0
     assert list(sizes[:3]) == [plan.size, p.size, lam.size]
     g, jac, hess = (np.zeros(n) for n in sizes[2:])
-    ptr = [ctypes.c_void_p(a.ctypes.data) for a in (plan, p, g, jac, lam, hess)]
+    grad = np.zeros(plan.size)
+    ptr = [ctypes.c_void_p(a.ctypes.data) for a in (plan, p, g, jac, lam, grad, hess)]
     assert lib.lanes_jac_g(*ptr[:4]) == 0
-    assert lib.lanes_hess_l(ptr[0], ptr[1], ctypes.c_double(0.7), ptr[4], ptr[5]) == 0
-    g0, jac0 = nlp["nlp_jac_g"](plan, p)
-    hess0 = nlp["nlp_hess_l"].call([plan, p, 0.7, lam])[-1]  # IPOPT: one output, the upper triangle
-    for ours, theirs in ((g, g0), (jac, jac0), (hess, hess0)):
-        theirs = np.array(ca.DM(theirs).nonzeros())
-        assert ours.size == theirs.size
-        assert np.max(np.abs(ours - theirs)) <= 1e-12 * max(1.0, np.max(np.abs(theirs)))
+    assert lib.lanes_hess_l(ptr[0], ptr[1], ctypes.c_double(0.7), *ptr[4:]) == 0
+    g0, jac0 = (np.asarray(a.full()) for a in reference["nlp_jac_g"](plan, p))
+    hess0 = np.asarray(reference["nlp_hess_l"].call([plan, p, 0.7, lam])[-1].full())
+    grad_f = np.asarray(reference["nlp_grad_f"].call([plan, p])[-1].full()).ravel()
+    grad0 = 0.7 * grad_f + jac0.T @ lam
+
+    def dense(fn, values):  # the compiled pattern's nonzeros as a matrix
+        return np.asarray(ca.DM(fn.sparsity_out(fn.n_out() - 1), values).full())
+
+    for ours, theirs in ((g, g0.ravel()), (dense(nlp["nlp_jac_g"], jac), jac0),
+                         (dense(nlp["nlp_hess_l"], hess), hess0), (grad, grad0)):
+        assert np.max(np.abs(ours - theirs)) <= 1e-10 * max(1.0, np.max(np.abs(theirs)))
+    # IPOPT wants the Jacobian without g; FATROP the Hessian with the gradient, IPOPT without.
+    jac1, grad1, hess1 = np.zeros_like(jac), np.zeros_like(grad), np.zeros_like(hess)
+    _entry(lib, "nlp_jac_g", [plan, p], [None, jac1])
+    _entry(lib, "nlp_hess_l", [plan, p, np.array([0.7]), lam], [grad1, hess1] if solver == "fatrop" else [hess1])
+    assert np.array_equal(jac1, jac) and np.array_equal(hess1, hess)
+    assert np.array_equal(grad1, grad if solver == "fatrop" else 0 * grad)
+    hess2 = np.zeros_like(hess)
+    assert lib.lanes_hess_l(ptr[0], ptr[1], ctypes.c_double(0.7), ptr[4], None, ctypes.c_void_p(hess2.ctypes.data)) == 0
+    assert np.array_equal(hess2, hess)
 
 
 @pytest.mark.parametrize("solver", ["fatrop", "ipopt"])

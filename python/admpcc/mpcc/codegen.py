@@ -10,6 +10,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import re
 import subprocess
 import tempfile
 from pathlib import Path
@@ -35,6 +36,20 @@ def _native_target(cc: str) -> str | None:
         return None
 
 
+def _redirected(source: str, redirect: dict) -> str:
+    """``source`` with the body of each CasADi entry point ``name`` of ``redirect`` calling the
+    C function ``redirect[name]`` (same signature, defined in the other source) instead of
+    CasADi's own; the entry point's sparsity, work and memory functions stay CasADi's."""
+    sig = "(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem)"
+    for name, target in redirect.items():
+        entry = re.compile(rf"CASADI_SYMBOL_EXPORT int {name}{re.escape(sig)}\{{\n  return casadi_f\d+\(")
+        source, n = entry.subn(f"int {target}{sig};\nCASADI_SYMBOL_EXPORT int {name}{sig}{{\n  return {target}(",
+                               source)
+        if n != 1:
+            raise RuntimeError(f"CasADi's generated C has {n} definitions of {name} in the known form, not one")
+    return source
+
+
 @functools.cache
 def _links_vector_math(cc: str) -> bool:
     """Whether ``cc`` links against glibc's vector math library (``-lmvec``, :mod:`admpcc.mpcc.lanes`)."""
@@ -48,15 +63,16 @@ def _links_vector_math(cc: str) -> bool:
             return False
 
 
-def compiled_library(solver: ca.Function, replace: dict | None = None, extra: str = "") -> str:
+def compiled_library(solver: ca.Function, replace: dict, extra: str, redirect: dict) -> str:
     """Shared library with ``solver``'s NLP functions (those in ``replace`` substituted) and the C
     source ``extra`` (:func:`admpcc.mpcc.lanes.source`), compiled once per distinct C source.
+    ``redirect`` maps entry points of ``solver``'s functions to functions of ``extra`` that their
+    bodies call instead (:data:`admpcc.mpcc.lanes.ENTRY_POINTS`).
 
     The NLP depends on the horizon, model and vehicle only (track, weights and eta are
     parameters), so one library serves every track. Cache: ``$ADMPCC_CACHE/mpcc``, default
     ``${XDG_CACHE_HOME:-~/.cache}/admpcc/mpcc`` (as ``admpcc.tracks``); compiler: ``$CC`` or gcc.
     """
-    replace = replace or {}
     # The file name prefixes the library's symbols; the Rust core (casadi.rs) checks its
     # <prefix>_casadi_int_size before calling the functions in place.
     gen = ca.CodeGenerator(f"{_sim.LIBRARY_PREFIX}.c", {"with_header": False})
@@ -75,6 +91,7 @@ def compiled_library(solver: ca.Function, replace: dict | None = None, extra: st
         flags.append("-DLANES_SCALAR_MATH")
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(gen.generate(tmp + os.sep))
+        src.write_text(_redirected(src.read_text(), redirect))
         more = Path(tmp) / "mpcc_lanes.c"
         more.write_text(extra)
         # A cache shared by machines of other CPUs (a cluster's home directory) must not hand

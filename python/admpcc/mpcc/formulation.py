@@ -13,7 +13,8 @@ the NLP calls them. The compiled solvers evaluate the Jacobian of the rows and t
 Lagrangian assembled from per-stage SX derivatives (``StageNLP.derivative_functions``) instead
 of CasADi's derivatives of the whole graph: the same exact values, in about half the instructions, because each stage's
 derivative is one flat expression in its 13 variables, with no directions for ``eta`` (held fixed,
-never differentiated) or for the other stages.
+never differentiated) or for the other stages. In the compiled library these assembled functions
+give the interface (patterns, names) and :mod:`admpcc.mpcc.lanes` the values.
 """
 
 

@@ -1,5 +1,6 @@
-"""The MPCC's stage derivatives evaluated several stages at once (SIMD lanes), for the ``P_j``
-Newton iteration of the Rust core (``rust/sim/src/casadi.rs``).
+"""The MPCC's stage derivatives evaluated several stages at once (SIMD lanes), for the solvers'
+iterations (FATROP, IPOPT) and the ``P_j`` Newton iteration of the Rust core
+(``rust/sim/src/casadi.rs``).
 
 The rows' Jacobian and the Lagrangian's Hessian of the NLP are assembled from per-stage SX
 functions (:class:`admpcc.mpcc.formulation.StageNLP`), and all middle stages share one. Its generated C
@@ -8,16 +9,19 @@ a vector of ``LANES`` doubles (GCC and Clang vector extensions), so that one cal
 ``LANES`` stages in vector instructions: 8 with AVX-512, 4 with AVX2, else 2. Sines, cosines
 and arctangents go to glibc's vector math library (libmvec, within 4 ulp) on x86-64 with
 glibc >= 2.35, else to the scalar libm lane by lane. The first stage's Hessian takes an idle
-middle lane where it is the middle stages' with zero multipliers on their path rows (checked
-at random points, :func:`_first_as_middle`); the other first- and last-stage derivatives keep
-CasADi's scalar functions.
+middle lane where it is the middle stages' with zero multipliers on their path rows, and its
+gradient that one's plus the initial rows' constant ``J' lam`` (checked at random points,
+:func:`_first_as_middle`); the other first- and last-stage derivatives keep CasADi's scalar
+functions.
 
-``lanes_jac_g(x, p, g, jac)`` and ``lanes_hess_l(x, p, sigma, lam, hess)`` (C) give the nonzeros
-of the compiled ``nlp_jac_g`` and of the last output of ``nlp_hess_l`` in their sparsity
-patterns (to about 1e-15 relative): each stage's inputs are gathered and its outputs scattered
-by index tables built here from the NLP's own expressions (:func:`_gather`) and patterns, and
-checked to give every nonzero once. gcc takes longer for the library with the lanes,
-once per cache.
+``lanes_jac_g(x, p, g, jac)`` and ``lanes_hess_l(x, p, sigma, lam, grad, hess)`` (C) give the
+nonzeros of the stage-assembled ``nlp_jac_g`` and of the last output of ``nlp_hess_l`` in their
+sparsity patterns, and the Lagrangian's gradient in ``x`` (dense), to about 1e-15 relative; a
+NULL output is skipped. Each stage's inputs are gathered and its outputs scattered by index
+tables built here from the NLP's own expressions (:func:`_gather`) and patterns, and checked to
+give every nonzero once. The library's ``nlp_jac_g`` and ``nlp_hess_l``, which the solvers
+call, run these (:data:`ENTRY_POINTS`). gcc takes longer for the library with the lanes, once
+per cache.
 """
 
 from __future__ import annotations
@@ -73,7 +77,7 @@ _RUN = r"""
 typedef int (*lanes_fn)(const double**, double**, long long*, double*, int);
 /* Stages s of one kind, `lanes` at a time (padding lanes repeat the last stage): input k of
    stage s is src[in[k][s * in_n[k] + j]], output k goes to dst[out_to[k]][out[k][...]] (< 0:
-   not wanted). */
+   not wanted; a NULL dst: the caller wants none of that output). */
 static void lanes_run(lanes_fn f, int lanes, int n, int n_in, const int* in_n, const int* const* in,
                       const char* shared, int n_out, const int* out_n, const int* const* out,
                       const int* out_to, const double* src, double** dst, double* w) {
@@ -94,12 +98,15 @@ static void lanes_run(lanes_fn f, int lanes, int n, int n_in, const int* in_n, c
     double* q = buf_out;
     for (int k = 0; k < n_out; k++) { res[k] = q; q += out_n[k] * lanes; }
     f(arg, res, 0, w, 0);
-    for (int k = 0; k < n_out; k++)
+    for (int k = 0; k < n_out; k++) {
+      double* d = dst[out_to[k]];
+      if (!d) continue;
       for (int l = 0; l < lanes && b + l < n; l++)
         for (int j = 0; j < out_n[k]; j++) {
           int t = out[k][(b + l) * out_n[k] + j];
-          if (t >= 0) dst[out_to[k]][t] = res[k][j * lanes + l];
+          if (t >= 0) d[t] = res[k][j * lanes + l];
         }
+    }
   }
 }
 """
@@ -166,23 +173,32 @@ def _table(name: str, values) -> str:
     return f"static const int {name}[{max(values.size, 1)}] = {{{','.join(map(str, values)) or '0'}}};\n"
 
 
-def _first_as_middle(stages, n_dynamics: int) -> bool:
-    """Whether the first stage's Hessian is the middle stages' with zero multipliers on the rows
-    past the ``n_dynamics`` dynamics rows (the first stage's other rows, fixing ``x_0`` and
-    ``theta_0``, are linear), at random points: then stage 0 takes an idle middle lane."""
-    first, middle = stages.hess["first"], stages.hess["middle"]
+def _first_as_middle(stages, n_dynamics: int):
+    """The first stage's rows past its ``n_dynamics`` dynamics rows (they fix ``x_0`` and
+    ``theta_0``) as a constant dense Jacobian ``J`` in ``[z_0, w_0]``, where the first stage's
+    Hessian is the middle stages' with zero multipliers on their path rows and its gradient that
+    one's plus ``J' lam`` (at random points): then stage 0 takes an idle middle lane. Else
+    ``None``."""
+    first, middle, jac = stages.hess["first"], stages.hess["middle"], stages.jac["first"]
     if any(first.sparsity_in(k) != middle.sparsity_in(k) for k in range(first.n_in() - 1)):
-        return False
+        return None
     rng = np.random.default_rng(0)
+    rows = None
     for _ in range(3):
         args = [rng.uniform(0.5, 1.5, first.nnz_in(k)) for k in range(first.n_in())]
         args[4] = eta_from_mu(rng.uniform(0.6, 1.2))  # tan(pi / (2 eta)) is finite for these
         lam = np.zeros(middle.nnz_in(7))
         lam[:n_dynamics] = args[7][:n_dynamics]
-        a, b = (np.array(ca.DM(f(*x)[1])) for f, x in ((first, args), (middle, [*args[:7], lam])))
-        if not np.allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(a).max()):
-            return False
-    return True
+        (ga, ha), (gb, hb) = ([np.array(ca.DM(o)) for o in f(*x)]
+                              for f, x in ((first, args), (middle, [*args[:7], lam])))
+        j = np.array(ca.DM(jac(*args[:6])[1]))[n_dynamics:]
+        if rows is not None and not np.array_equal(j, rows):
+            return None
+        rows, gb = j, gb.ravel() + j.T @ args[7][n_dynamics:]
+        for a, b in ((ha, hb), (ga.ravel(), gb)):
+            if not np.allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(a).max()):
+                return None
+    return rows
 
 
 def _kind(stages, where, family: str, kind: str, outputs, scalar, stage: list) -> tuple[str, str]:
@@ -202,12 +218,12 @@ def _kind(stages, where, family: str, kind: str, outputs, scalar, stage: list) -
     code += _table(f"{tag}_in_n", [a.shape[1] for a in ins])
     code += _table(f"{tag}_out_n", [fn.nnz_out(k) for k in range(n_out)])
     code += f"static const char {tag}_shared[] = {{{', '.join(str(int(x)) for x in shared)}}};\n"
-    code += _table(f"{tag}_out_to", range(n_out) if family == "jac" else [0] * n_out)
+    code += _table(f"{tag}_out_to", range(n_out))
     name, lanes = fn.name(), "1"
     if kind == "middle":
-        try:  # the Hessian's gradient output is not wanted
+        try:
             code += _vectorise(_body(fn), f"lanes_{tag}", {k for k, sh in enumerate(shared) if sh},
-                               {0, 1} if family == "jac" else {1})
+                               set(range(n_out)))
             name, lanes = f"lanes_{tag}", "LANES"
         except ValueError as e:
             warnings.warn(f"{e}: the middle stages run one at a time", stacklevel=2)
@@ -219,16 +235,19 @@ def _kind(stages, where, family: str, kind: str, outputs, scalar, stage: list) -
 
 
 def source(stages, jac: ca.Function, hess: ca.Function) -> str:
-    """C source of ``lanes_jac_g`` and ``lanes_hess_l`` (module docstring) for the NLP of
-    ``stages`` (a :class:`admpcc.mpcc.formulation.StageNLP`) whose compiled ``nlp_jac_g`` and
-    ``nlp_hess_l`` are ``jac`` and ``hess``; raises ``ValueError`` where the stage outputs do
-    not give each of their nonzeros exactly once."""
+    """C source of ``lanes_jac_g``, ``lanes_hess_l`` and the entry points :data:`ENTRY_POINTS`
+    (module docstring) for the NLP of ``stages`` (a :class:`admpcc.mpcc.formulation.StageNLP`)
+    whose ``nlp_jac_g`` and ``nlp_hess_l`` are ``jac`` and ``hess``; raises ``ValueError`` where
+    the stage outputs do not give each of their nonzeros exactly once."""
     sigma, lam = ca.MX.sym("sigma"), ca.MX.sym("lam", stages.g.numel())
     nx, n_p, ng = stages.x.numel(), stages.p.numel(), stages.g.numel()
     where = [_gather(stages, i, sigma, lam) for i in range(len(stages.kinds))]
     g_rows = np.cumsum([0] + stages.ng)
     jac_at, hess_at = _positions(jac.sparsity_out(1)), _positions(hess.sparsity_out(hess.n_out() - 1))
     cover = {"jac": np.zeros(len(jac_at), int), "hess": np.zeros(len(hess_at), int)}
+    grad_cover = np.zeros(nx, int)  # the stages may leave structural zeros: at most once each
+    if hess.n_out() == 2 and not hess.sparsity_out(0).is_dense():
+        raise ValueError("the entry point passes the Lagrangian's gradient on dense, its pattern is not")
 
     def columns(i):
         return np.concatenate(where[i][:2])  # the stage's variables [z_i, w_i] in x
@@ -243,27 +262,33 @@ def source(stages, jac: ca.Function, hess: ca.Function) -> str:
 
     def hess_out(i, k, fn):
         if k == 0:
-            return np.full(fn.nnz_out(0), -1)
+            at = columns(i)[fn.sparsity_out(0).get_triplet()[0]]
+            grad_cover[at] += 1
+            return at
         r, c = fn.sparsity_out(1).get_triplet()  # IPOPT's pattern holds the upper triangle only
         at = np.array([hess_at.get((columns(i)[a], columns(i)[b]), -1) for a, b in zip(r, c)])
         cover["hess"][at[at >= 0]] += 1
         return at
 
-    # A stage's first rows are its dynamics, z_{i+1} - (...): +I in z_{i+1}.
+    # A stage's first rows are its dynamics, z_{i+1} - (...): +I in z_{i+1}, also in the gradient.
     n_dyn = where[0][2].size
     ones = [jac_at[(g_rows[i] + r, where[i][2][r])] for i, kind in enumerate(stages.kinds)
             if kind != "last" for r in range(n_dyn)]
-    # Stage 0's Hessian in an idle middle lane (19 middle stages leave 5 of 24 lanes free).
-    first_lane = "middle" in stages.kinds and _first_as_middle(stages, n_dyn)
+    link = [(where[i][0][r], where[i - 1][7][r], 1.0) for i in range(1, len(stages.kinds)) for r in range(n_dyn)]
+    # Stage 0's Hessian in an idle middle lane (19 middle stages leave 5 of 24 lanes free); its
+    # gradient then lacks the initial rows' J' lam.
+    initial = _first_as_middle(stages, n_dyn) if "middle" in stages.kinds else None
+    if initial is not None:
+        link += [(columns(0)[c], where[0][7][n_dyn + r], initial[r, c]) for r, c in zip(*np.nonzero(initial))]
     zero = nx + n_p + 1 + ng  # src's structural zero, its last value (_gather)
     scalar = ca.CodeGenerator("mpcc_lanes.c", {"with_header": False})
     tables, calls = "", {"jac": "", "hess": ""}
     for kind in dict.fromkeys(stages.kinds):  # first, middle (if T_h > 1), last
         for family, out in (("jac", jac_out), ("hess", hess_out)):
             stage, at = [i for i, k in enumerate(stages.kinds) if k == kind], where
-            if family == "hess" and first_lane and kind == "first":
+            if family == "hess" and initial is not None and kind == "first":
                 continue
-            if family == "hess" and first_lane and kind == "middle":
+            if family == "hess" and initial is not None and kind == "middle":
                 lam = np.full(stages.hess["middle"].nnz_in(7), zero)
                 lam[:n_dyn] = where[0][7][:n_dyn]
                 stage, at = [0, *stage], [[*where[0][:7], lam], *where[1:]]
@@ -273,12 +298,18 @@ def source(stages, jac: ca.Function, hess: ca.Function) -> str:
     for family, counts in cover.items():
         if not np.all(counts == 1):
             raise ValueError(f"the stages' {family} outputs do not give the NLP's nonzeros once each")
+    if np.any(grad_cover > 1):
+        raise ValueError("the stages' gradient outputs give a value twice")
     fns = [f[k] for f in (stages.jac, stages.hess) for k in set(stages.kinds)]
     sizes = {"NX": nx, "NP": n_p, "NG": ng, "NSRC": zero + 1, "SZW": max(f.sz_w() for f in fns),
              "LANES_IN": max(sum(a.size for a in w) for w in where),
-             "LANES_OUT": max(sum(f.nnz_out(k) for k in range(f.n_out())) for f in fns)}
+             "LANES_OUT": max(sum(f.nnz_out(k) for k in range(f.n_out())) for f in fns),
+             "NLINK": len(link)}
+    to, frm, coef = zip(*link)
     return (scalar.dump() + "".join(f"#define {k} {v}\n" for k, v in sizes.items()) + _VECTOR + _RUN
-            + tables + _table("jac_ones", ones) + f"""
+            + tables + _table("jac_ones", ones) + _table("link_to", to) + _table("link_from", frm)
+            + f"static const double link_coef[NLINK] = {{{','.join(map(repr, map(float, coef)))}}};\n"
+            + f"""
 CASADI_SYMBOL_EXPORT int {_sim.LANES_WIDTH}(void) {{ return LANES; }}
 CASADI_SYMBOL_EXPORT int {_sim.LANES_SIZES}(long long* out) {{
   out[0] = NX; out[1] = NP; out[2] = NG; out[3] = {len(jac_at)}; out[4] = {len(hess_at)};
@@ -290,18 +321,48 @@ CASADI_SYMBOL_EXPORT int {_sim.LANES_JAC_G}(const double* x, const double* p, do
   memcpy(src, x, sizeof(double) * NX);
   memcpy(src + NX, p, sizeof(double) * NP);
   src[NSRC - 1] = 0.0;
-  for (int k = 0; k < {len(ones)}; k++) jac[jac_ones[k]] = 1.0;
+  if (jac) for (int k = 0; k < {len(ones)}; k++) jac[jac_ones[k]] = 1.0;
 {calls["jac"]}  return 0;
 }}
 CASADI_SYMBOL_EXPORT int {_sim.LANES_HESS_L}(const double* x, const double* p, double sigma, const double* lam,
-                                      double* hess) {{
+                                      double* grad, double* hess) {{
   double src[NSRC], w[SZW + 1];
-  double* dst[1] = {{hess}};
+  double* dst[2] = {{grad, hess}};
   memcpy(src, x, sizeof(double) * NX);
   memcpy(src + NX, p, sizeof(double) * NP);
   src[NX + NP] = sigma;
   memcpy(src + NX + NP + 1, lam, sizeof(double) * NG);
   src[NSRC - 1] = 0.0;
-{calls["hess"]}  return 0;
+  if (grad) memset(grad, 0, sizeof(double) * NX);
+{calls["hess"]}  if (grad) for (int k = 0; k < NLINK; k++) grad[link_to[k]] += link_coef[k] * src[link_from[k]];
+  return 0;
 }}
-""")
+""" + _entry_points(jac, hess))
+
+
+ENTRY_POINTS = {"nlp_jac_g": "lanes_nlp_jac_g", "nlp_hess_l": "lanes_nlp_hess_l"}
+"""CasADi's entry points of the compiled library and the functions of :func:`source` that their
+bodies call instead (:func:`admpcc.mpcc.codegen.compiled_library`'s ``redirect``)."""
+
+
+def _entry_points(jac: ca.Function, hess: ca.Function) -> str:
+    """:data:`ENTRY_POINTS`' functions: CasADi's calling convention (``arg``, ``res``, unused
+    work) on ``lanes_jac_g`` and ``lanes_hess_l``, for the solvers' ``jac`` and ``hess``."""
+    if (jac.n_in(), jac.n_out(), hess.n_in()) != (2, 2, 4) or hess.n_out() not in (1, 2):
+        raise ValueError("nlp_jac_g must map (x, p) to (g, jac) and nlp_hess_l (x, p, lam_f, lam_g) "
+                         "to the Hessian, after the gradient where there are two outputs")
+    grad = "res[0]" if hess.n_out() == 2 else "0"
+    head = "(const double** arg, double** res, long long* iw, double* w, int mem)"
+    return f"""
+/* A NULL input is zeros and a NULL output not wanted (CasADi's convention): IPOPT wants the
+   Jacobian without g, FATROP the Hessian with the gradient. */
+static const double lanes_zeros[NX > NP ? (NX > NG ? NX : NG) : (NP > NG ? NP : NG)];
+#define LANES_IN_OR_ZERO(k) (arg[k] ? arg[k] : lanes_zeros)
+__attribute__((visibility("hidden"))) int {ENTRY_POINTS["nlp_jac_g"]}{head} {{
+  return {_sim.LANES_JAC_G}(LANES_IN_OR_ZERO(0), LANES_IN_OR_ZERO(1), res[0], res[1]);
+}}
+__attribute__((visibility("hidden"))) int {ENTRY_POINTS["nlp_hess_l"]}{head} {{
+  return {_sim.LANES_HESS_L}(LANES_IN_OR_ZERO(0), LANES_IN_OR_ZERO(1), arg[2] ? arg[2][0] : 0.0,
+                      LANES_IN_OR_ZERO(3), {grad}, res[{hess.n_out() - 1}]);
+}}
+"""

@@ -48,7 +48,9 @@ Choices the paper leaves open (all in :class:`admpcc.mpcc.MPCCConfig`):
   detection needs (:mod:`admpcc.mpcc.formulation`). The NLP's functions are generated as C and
   compiled once (``compiled``, :mod:`admpcc.mpcc.codegen`); both solvers then evaluate the rows'
   Jacobian and the Lagrangian's Hessian assembled from per-stage SX derivatives (exact, fewer
-  instructions than CasADi's derivatives of the whole graph). FATROP also keeps its warm start
+  instructions than CasADi's derivatives of the whole graph), the middle stages several per
+  vector instruction (:mod:`admpcc.mpcc.lanes`, behind the library's ``nlp_jac_g`` and
+  ``nlp_hess_l``). FATROP also keeps its warm start
   near the solution (``mu_init = 1e-3``, ``bound_push = bound_frac = 1e-5``, barrier decrease
   factor 0.1), which saves iterations.
 * Failure: a solve that does not report success, or returns non-finite values, is replaced by the
@@ -149,7 +151,7 @@ class MPCC:
             own = {k: solver.get_function(k) for k in ("nlp_jac_g", "nlp_hess_l")}
             faster = stages.derivative_functions(own)
             simd = lanes.source(stages, faster["nlp_jac_g"], faster["nlp_hess_l"])
-            self._library = compiled_library(solver, faster, simd)
+            self._library = compiled_library(solver, faster, simd, lanes.ENTRY_POINTS)
             solver = ca.nlpsol("mpcc", c.solver, self._library, opts)
         self._solver = solver
 
