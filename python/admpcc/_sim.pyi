@@ -18,6 +18,8 @@ __all__ = [
     "tyre_friction",
     "rk4_step",
     "step_jacobians",
+    "simd",
+    "simd_paths",
     "VehicleParams",
     "Track",
     "SurfaceMap",
@@ -144,6 +146,12 @@ def rk4_step(
 def step_jacobians(
     x: ArrayLike, u: ArrayLike, eta: ArrayLike, dt: float = 0.05, substeps: int = 1, params: _ParamsLike | None = None
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]: ...
+def simd() -> str:
+    """The vector instruction set of the batch code and the generated stage code: ``"avx512"``,
+    ``"avx2"`` or ``"scalar"`` (``ADMPCC_SIMD``, else the widest this CPU has); ``ValueError`` for a
+    bad ``ADMPCC_SIMD``."""
+def simd_paths() -> list[str]:
+    """The paths this CPU runs, widest first."""
 
 @type_check_only
 class TrackExport(TypedDict):

@@ -15,9 +15,17 @@ from pathlib import Path
 
 
 def _cmd_bench(args) -> int:
+    from . import _sim
+
+    try:  # before minutes of benchmark
+        simd = _sim.simd()
+    except ValueError as e:
+        print(f"admpcc bench: {e}", file=sys.stderr)
+        return 2
     module = importlib.import_module(f"admpcc.bench.{args.what}")
-    result = module.run()
-    print(json.dumps(result, indent=2) if args.json else module.format_table(result))
+    # The path that ran, so that results of ADMPCC_SIMD's paths can be told apart.
+    result = {**module.run(), "simd": simd}
+    print(json.dumps(result, indent=2) if args.json else f"{module.format_table(result)}\nSIMD path: {simd}")
     return 0
 
 

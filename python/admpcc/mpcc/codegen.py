@@ -3,10 +3,14 @@
 The NLP depends on the horizon, the model and the vehicle only (track, weights and ``eta`` are
 parameters), so one library serves every track. Cache: ``$ADMPCC_CACHE/mpcc``, default
 ``${XDG_CACHE_HOME:-~/.cache}/admpcc/mpcc`` (as :mod:`admpcc.tracks`); compiler: ``$CC`` or gcc.
+The code may use the host's vector units up to the process's SIMD path (``admpcc._sim.simd()``:
+``ADMPCC_SIMD``, else the widest the CPU has): ``avx2`` compiles without AVX-512, ``scalar``
+without AVX (nor AVX2, FMA), in the 128-bit SSE registers.
 """
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import hashlib
 import os
@@ -23,15 +27,18 @@ from .. import _sim
 # on this machine. No -ffast-math: finite-math would hide NaNs.
 _CFLAGS = ("-O2",)
 _NATIVE = "-march=native"
+# What takes a path narrower than the CPU's widest away from "native" (gcc and clang alike).
+_NARROWER = {"avx2": ("-mno-avx512f",), "scalar": ("-mno-avx",)}
+_WIDTH = {"avx512": 8, "avx2": 4, "scalar": 2}  # admpcc.mpcc.lanes' LANES on each path
 
 
 @functools.cache
-def _native_target(cc: str) -> str | None:
-    """The compiler's resolved target options for ``-march=native`` (instruction sets, tuning),
-    or ``None`` where it has no such option."""
+def _native_target(cc: str, narrower: tuple[str, ...] = ()) -> str | None:
+    """The compiler's resolved target options for ``-march=native`` and ``narrower``
+    (instruction sets, tuning), or ``None`` where it has no such option."""
     try:
-        return subprocess.run([cc, _NATIVE, "-Q", "--help=target"], capture_output=True, text=True,
-                              check=True).stdout
+        return subprocess.run([cc, _NATIVE, *narrower, "-Q", "--help=target"], capture_output=True,
+                              text=True, check=True).stdout
     except (OSError, subprocess.CalledProcessError):
         return None
 
@@ -65,14 +72,15 @@ def _links_vector_math(cc: str) -> bool:
 
 def compiled_library(solver: ca.Function, replace: dict, extra: str, redirect: dict) -> str:
     """Shared library with ``solver``'s NLP functions (those in ``replace`` substituted) and the C
-    source ``extra`` (:func:`admpcc.mpcc.lanes.source`), compiled once per distinct C source.
-    ``redirect`` maps entry points of ``solver``'s functions to functions of ``extra`` that their
-    bodies call instead (:data:`admpcc.mpcc.lanes.ENTRY_POINTS`).
+    source ``extra`` (:func:`admpcc.mpcc.lanes.source`, with its ``lanes_width``), compiled once
+    per distinct C source and SIMD path (module docstring). ``redirect`` maps entry points of
+    ``solver``'s functions to functions of ``extra`` that their bodies call instead
+    (:data:`admpcc.mpcc.lanes.ENTRY_POINTS`).
 
-    The NLP depends on the horizon, model and vehicle only (track, weights and eta are
-    parameters), so one library serves every track. Cache: ``$ADMPCC_CACHE/mpcc``, default
-    ``${XDG_CACHE_HOME:-~/.cache}/admpcc/mpcc`` (as ``admpcc.tracks``); compiler: ``$CC`` or gcc.
+    Raises ``ValueError`` for a bad ``ADMPCC_SIMD`` and ``RuntimeError`` where the compiler fails
+    or builds another lane count than the path's.
     """
+    simd = _sim.simd()
     # The file name prefixes the library's symbols; the Rust core (casadi.rs) checks its
     # <prefix>_casadi_int_size before calling the functions in place.
     gen = ca.CodeGenerator(f"{_sim.LIBRARY_PREFIX}.c", {"with_header": False})
@@ -82,8 +90,10 @@ def compiled_library(solver: ca.Function, replace: dict, extra: str, redirect: d
     xdg = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
     cache = Path(os.environ.get("ADMPCC_CACHE") or Path(xdg) / "admpcc") / "mpcc"
     cc = os.environ.get("CC", "gcc")
-    target = _native_target(cc)
-    flags = [*_CFLAGS, _NATIVE] if target is not None else list(_CFLAGS)
+    # The CPU's widest path is what "native" gives; a narrower one takes the rest away.
+    narrower = () if simd == _sim.simd_paths()[0] else _NARROWER[simd]
+    target = _native_target(cc, narrower)
+    flags = [*_CFLAGS, _NATIVE, *narrower] if target is not None else list(_CFLAGS)
     libs = ["-lm"]
     if _links_vector_math(cc):
         libs.insert(0, "-lmvec")
@@ -106,5 +116,10 @@ def compiled_library(solver: ca.Function, replace: dict, extra: str, redirect: d
                                   capture_output=True, text=True)
             if done.returncode != 0:
                 raise RuntimeError(f"{cc} could not compile the MPCC's library:\n{done.stderr[-2000:]}")
+            width = getattr(ctypes.CDLL(str(part.resolve())), _sim.LANES_WIDTH)()
+            if width != _WIDTH[simd]:
+                part.unlink()
+                raise RuntimeError(f"{cc} {' '.join(flags)} built {width} lanes for the {simd} path, not "
+                                   f"{_WIDTH[simd]}: set ADMPCC_SIMD to the path this compiler gives")
             os.replace(part, lib)
     return str(lib)

@@ -6,7 +6,8 @@ The rows' Jacobian and the Lagrangian's Hessian of the NLP are assembled from pe
 functions (:class:`admpcc.mpcc.formulation.StageNLP`), and all middle stages share one. Its generated C
 is straight-line code on scalar temporaries; :func:`_vectorise` rewrites it with every temporary
 a vector of ``LANES`` doubles (GCC and Clang vector extensions), so that one call evaluates
-``LANES`` stages in vector instructions: 8 with AVX-512, 4 with AVX2, else 2. Sines, cosines
+``LANES`` stages in vector instructions: 8 with AVX-512, 4 with AVX2, else 2 (what the compiler
+is allowed: :mod:`admpcc.mpcc.codegen`, ``ADMPCC_SIMD``). Sines, cosines
 and arctangents go to glibc's vector math library (libmvec, within 4 ulp) on x86-64 with
 glibc >= 2.35, else to the scalar libm lane by lane. The first stage's Hessian takes an idle
 middle lane where it is the middle stages' with zero multipliers on their path rows, and its

@@ -6,6 +6,7 @@
 use crate::integrator::plant_substep;
 use crate::math::Lanes;
 use crate::sim::{Car, SimConfig};
+use crate::simd::{self, Simd};
 use crate::surface::SurfaceMap;
 use crate::track::Track;
 use crate::vehicle::{validate_eta, Eta, Input, State, VehicleParams, NETA, NU, NX};
@@ -67,7 +68,7 @@ pub fn eta_overrides(rows: &[f64]) -> Result<Vec<Option<Eta<f64>>>, String> {
 impl BatchSim {
     /// One car per entry of `x0`, with its surface map, fixed `eta` (`None`: the surface map's)
     /// and `theta0` (the seed of its first projection; `None`: a global search). Errors name
-    /// the first bad car.
+    /// the first bad car, or say why `ADMPCC_SIMD` cannot be used (`simd`).
     pub fn new(
         track: Arc<Track>,
         surfaces: Vec<SurfaceMap>,
@@ -79,6 +80,7 @@ impl BatchSim {
     ) -> Result<BatchSim, String> {
         params.validate()?;
         cfg.validate()?;
+        simd::selected()?;
         let n = x0.len();
         if n == 0 {
             return Err("a batch needs at least one car".into());
@@ -202,21 +204,27 @@ fn run_group(
     }
 }
 
-/// `m` plant sub-steps of the first `g` cars of `x` at once, on the widest vector unit the CPU
-/// has and with the narrowest lane pack that holds them (a lone car runs on plain `f64`).
+/// `m` plant sub-steps of the first `g` cars of `x` at once, on the process's vector unit
+/// (`simd::selected`: the widest the CPU has unless `ADMPCC_SIMD` says otherwise) and with the
+/// narrowest lane pack that holds them (a lone car runs on plain `f64`).
 fn integrate(p: &VehicleParams, h: f64, m: usize, g: usize, x: &mut [State<f64>; LANES], u: &[Input<f64>; LANES], eta: &[Eta<f64>; LANES]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU supports the feature the function was compiled for.
-            return unsafe { integrate_avx512(p, h, m, g, x, u, eta) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: as above.
-            return unsafe { integrate_avx2(p, h, m, g, x, u, eta) };
-        }
+    // `BatchSim::new` refused an unusable choice, so the fallback is never taken.
+    integrate_on(simd::selected().unwrap_or(Simd::Scalar), p, h, m, g, x, u, eta)
+}
+
+/// `integrate` on the path `simd`, which the CPU must support.
+#[allow(clippy::too_many_arguments)]
+fn integrate_on(simd: Simd, p: &VehicleParams, h: f64, m: usize, g: usize, x: &mut [State<f64>; LANES], u: &[Input<f64>; LANES], eta: &[Eta<f64>; LANES]) {
+    debug_assert!(simd.available());
+    match simd {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the CPU supports the feature the function was compiled for.
+        Simd::Avx512 => unsafe { integrate_avx512(p, h, m, g, x, u, eta) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above.
+        Simd::Avx2 => unsafe { integrate_avx2(p, h, m, g, x, u, eta) },
+        _ => integrate_any(p, h, m, g, x, u, eta),
     }
-    integrate_any(p, h, m, g, x, u, eta)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -325,6 +333,23 @@ mod tests {
                 assert_eq!(out.crashed[c * k + s], info.crashed);
             }
             assert_eq!(batch.cars[c].laps, sim.car.laps);
+        }
+    }
+
+    #[test]
+    fn every_simd_path_gives_the_same_bits() {
+        let p = VehicleParams::default();
+        let x: [State<f64>; LANES] = std::array::from_fn(|l| [l as f64, 0.5, 0.1 * l as f64, 6.0 + l as f64, 0.3, -0.2, 0.05]);
+        let u: [Input<f64>; LANES] = std::array::from_fn(|l| [0.2 - 0.05 * l as f64, 1500.0 - 300.0 * l as f64]);
+        let eta: [Eta<f64>; LANES] = std::array::from_fn(|l| crate::vehicle::eta_from_mu(0.6 + 0.08 * l as f64));
+        for g in [1, 3, 8] {
+            let mut want = x;
+            integrate_on(Simd::Scalar, &p, 0.005, 10, g, &mut want, &u, &eta);
+            for simd in Simd::ALL.into_iter().filter(|s| s.available()) {
+                let mut got = x;
+                integrate_on(simd, &p, 0.005, 10, g, &mut got, &u, &eta);
+                assert_eq!(got.map(|s| s.map(f64::to_bits)), want.map(|s| s.map(f64::to_bits)), "{simd:?}, {g} cars");
+            }
         }
     }
 

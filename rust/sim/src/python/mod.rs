@@ -13,8 +13,23 @@ mod track;
 mod vehicle;
 
 use crate::casadi::{LANES_HESS_L, LANES_JAC_G, LANES_SIZES, LANES_WIDTH, LIBRARY_PREFIX, NLP_F, NLP_GRAD_F};
+use crate::simd::Simd;
 use crate::vehicle::{NETA, NU, NX};
 use pyo3::prelude::*;
+
+/// The vector instruction set of this process's batch code and generated stage code:
+/// `"avx512"`, `"avx2"` or `"scalar"` (`ADMPCC_SIMD`, else the widest this CPU has); a bad
+/// `ADMPCC_SIMD` is a `ValueError` that says why.
+#[pyfunction]
+fn simd() -> PyResult<&'static str> {
+    crate::simd::selected().map(Simd::name).map_err(convert::err)
+}
+
+/// The paths this CPU runs, widest first (what `ADMPCC_SIMD` may name here).
+#[pyfunction]
+fn simd_paths() -> Vec<&'static str> {
+    Simd::ALL.into_iter().filter(|s| s.available()).map(Simd::name).collect()
+}
 
 #[pymodule]
 fn _sim(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -24,6 +39,8 @@ fn _sim(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(vehicle::tyre_friction, m)?)?;
     m.add_function(wrap_pyfunction!(vehicle::rk4_step, m)?)?;
     m.add_function(wrap_pyfunction!(vehicle::step_jacobians, m)?)?;
+    m.add_function(wrap_pyfunction!(simd, m)?)?;
+    m.add_function(wrap_pyfunction!(simd_paths, m)?)?;
     m.add_class::<vehicle::VehicleParams>()?;
     m.add_class::<track::Track>()?;
     m.add_class::<track::SurfaceMap>()?;
