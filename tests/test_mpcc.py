@@ -171,11 +171,11 @@ def _entry(lib, name: str, args, outs) -> None:
 
 @pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
 def test_lanes_give_the_uncompiled_derivatives(stadium, fatrop, solver):
-    """The library's lanes_jac_g and lanes_hess_l (admpcc.mpcc.lanes: several stages per vector
-    instruction) give CasADi's derivatives of the uncompiled NLP, the Lagrangian's gradient
-    included, at a perturbed plan with random multipliers; so do its entry points nlp_jac_g and
-    nlp_hess_l (which run them for the solvers) called with the outputs each solver wants, and
-    an output not wanted changes none of the others."""
+    """The library's lanes_g, lanes_jac_g and lanes_hess_l (admpcc.mpcc.lanes: several stages
+    per vector instruction) give the uncompiled NLP's rows and CasADi's derivatives of them, the
+    Lagrangian's gradient included, at a perturbed plan with random multipliers; so do its entry
+    points nlp_g, nlp_jac_g and nlp_hess_l (which run them for the solvers) called with the
+    outputs each solver wants, and an output not wanted changes none of the others."""
     mpcc = fatrop if solver == "fatrop" else MPCC(stadium, MPCCConfig(solver=solver))
     reference = MPCC(stadium, MPCCConfig(solver=solver, compiled=False)).nlp()
     nlp = mpcc.nlp()
@@ -194,6 +194,8 @@ def test_lanes_give_the_uncompiled_derivatives(stadium, fatrop, solver):
     ptr = [ctypes.c_void_p(a.ctypes.data) for a in (plan, p, g, jac, lam, grad, hess)]
     assert lib.lanes_jac_g(*ptr[:4]) == 0
     assert lib.lanes_hess_l(ptr[0], ptr[1], ctypes.c_double(0.7), *ptr[4:]) == 0
+    rows, rows1 = np.zeros_like(g), np.zeros_like(g)
+    assert lib.lanes_g(ptr[0], ptr[1], ctypes.c_void_p(rows.ctypes.data)) == 0
     g0, jac0 = (np.asarray(a.full()) for a in reference["nlp_jac_g"](plan, p))
     hess0 = np.asarray(reference["nlp_hess_l"].call([plan, p, 0.7, lam])[-1].full())
     grad_f = np.asarray(reference["nlp_grad_f"].call([plan, p])[-1].full()).ravel()
@@ -202,14 +204,15 @@ def test_lanes_give_the_uncompiled_derivatives(stadium, fatrop, solver):
     def dense(fn, values):  # the compiled pattern's nonzeros as a matrix
         return np.asarray(ca.DM(fn.sparsity_out(fn.n_out() - 1), values).full())
 
-    for ours, theirs in ((g, g0.ravel()), (dense(nlp["nlp_jac_g"], jac), jac0),
+    for ours, theirs in ((g, g0.ravel()), (rows, g0.ravel()), (dense(nlp["nlp_jac_g"], jac), jac0),
                          (dense(nlp["nlp_hess_l"], hess), hess0), (grad, grad0)):
         assert np.max(np.abs(ours - theirs)) <= 1e-10 * max(1.0, np.max(np.abs(theirs)))
     # IPOPT wants the Jacobian without g; FATROP the Hessian with the gradient, IPOPT without.
     jac1, grad1, hess1 = np.zeros_like(jac), np.zeros_like(grad), np.zeros_like(hess)
     _entry(lib, "nlp_jac_g", [plan, p], [None, jac1])
+    _entry(lib, "nlp_g", [plan, p], [rows1])
     _entry(lib, "nlp_hess_l", [plan, p, np.array([0.7]), lam], [grad1, hess1] if solver == "fatrop" else [hess1])
-    assert np.array_equal(jac1, jac) and np.array_equal(hess1, hess)
+    assert np.array_equal(jac1, jac) and np.array_equal(hess1, hess) and np.array_equal(rows1, rows)
     assert np.array_equal(grad1, grad if solver == "fatrop" else 0 * grad)
     hess2 = np.zeros_like(hess)
     assert lib.lanes_hess_l(ptr[0], ptr[1], ctypes.c_double(0.7), ptr[4], None, ctypes.c_void_p(hess2.ctypes.data)) == 0

@@ -88,14 +88,14 @@ class StageNLP:
     ``x, p, f, g``: the whole problem's MX variables, parameters, cost and rows, ``lbg, ubg``
     the rows' bounds; ``kinds``: each stage's kind (``first``, ``middle`` or ``last``);
     ``ng``: rows per stage, ``path_rows``: the same without the dynamics (FATROP's ``ng``);
-    ``jac[kind]`` and ``hess[kind]``: a stage's SX rows and their Jacobian in its variables
-    ``[z_i, w_i]``, and the gradient and Hessian of its Lagrangian; ``args(i)``: the MX
-    arguments of stage ``i``'s functions; ``derivative_functions``: the compiled solvers'
-    Jacobian and Hessian assembled from the stages."""
+    ``rows[kind]``: a stage's SX rows, ``jac[kind]`` and ``hess[kind]``: the same and their
+    Jacobian in its variables ``[z_i, w_i]``, and the gradient and Hessian of its Lagrangian;
+    ``args(i)``: the MX arguments of stage ``i``'s functions; ``derivative_functions``: the
+    compiled solvers' Jacobian and Hessian assembled from the stages."""
 
     def __init__(self, config, params, step):
         self.config, n = config, config.T_h
-        self._cost, self._rows, self.jac, self.hess = {}, {}, {}, {}
+        self._cost, self.rows, self.jac, self.hess = {}, {}, {}, {}
         self._ng, self._bounds = {}, {}
         for kind in _KINDS:
             syms, cost, rows = _stage(kind, config, params, step)
@@ -107,7 +107,7 @@ class StageNLP:
             # Cost and rows apart: the objective and its gradient then skip the dynamics.
             self._cost[kind] = ca.Function(f"stage_{kind}_cost", list(syms), [cost], names,
                                            ["cost"], diff)
-            self._rows[kind] = ca.Function(f"stage_{kind}_rows", list(syms), [g], names, ["g"],
+            self.rows[kind] = ca.Function(f"stage_{kind}_rows", list(syms), [g], names, ["g"],
                                            diff)
             zw = ca.vertcat(syms[0], syms[1])
             sigma, lam = ca.SX.sym("sigma"), ca.SX.sym("lam", g.numel())
@@ -130,7 +130,7 @@ class StageNLP:
         self.p = ca.vertcat(x0p, th0p, qp, self.eta, wp, vlim, ca.vec(self.ref))
         stages = list(enumerate(self.kinds))
         self.f = config.cost_scale * sum(self._cost[k](*self.args(i)) for i, k in stages)
-        self.g = ca.vertcat(*[self._rows[k](*self.args(i)) for i, k in stages])
+        self.g = ca.vertcat(*[self.rows[k](*self.args(i)) for i, k in stages])
         self.ng = [self._ng[k] for k in self.kinds]  # rows per stage
         self.path_rows = [k - NZ for k in self.ng[:-1]] + self.ng[-1:]  # FATROP's ng
         self.lbg = np.concatenate([self._bounds[k][0] for k in self.kinds])

@@ -18,11 +18,12 @@ functions.
 ``lanes_jac_g(x, p, g, jac)`` and ``lanes_hess_l(x, p, sigma, lam, grad, hess)`` (C) give the
 nonzeros of the stage-assembled ``nlp_jac_g`` and of the last output of ``nlp_hess_l`` in their
 sparsity patterns, and the Lagrangian's gradient in ``x`` (dense), to about 1e-15 relative; a
-NULL output is skipped. Each stage's inputs are gathered and its outputs scattered by index
-tables built here from the NLP's own expressions (:func:`_gather`) and patterns, and checked to
-give every nonzero once. The library's ``nlp_jac_g`` and ``nlp_hess_l``, which the solvers
-call, run these (:data:`ENTRY_POINTS`). gcc takes longer for the library with the lanes, once
-per cache.
+NULL output is skipped. ``lanes_g(x, p, g)`` gives the rows alone (the stages' row functions,
+without the Jacobian's work). Each stage's inputs are gathered and its outputs scattered by
+index tables built here from the NLP's own expressions (:func:`_gather`) and patterns, and
+checked to give every nonzero once. The library's ``nlp_g``, ``nlp_jac_g`` and ``nlp_hess_l``,
+which the solvers call, run these (:data:`ENTRY_POINTS`). gcc takes longer for the library with
+the lanes, once per cache.
 """
 
 from __future__ import annotations
@@ -202,12 +203,13 @@ def _first_as_middle(stages, n_dynamics: int):
     return rows
 
 
-def _kind(stages, where, family: str, kind: str, outputs, scalar, stage: list) -> tuple[str, str]:
-    """Tables and the ``lanes_run`` call of one derivative ``family`` ("jac" or "hess") of
-    ``kind`` on the stages ``stage`` (inputs at ``where``); ``outputs(i, k, fn)``: where each
-    nonzero of output ``k`` of stage ``i`` goes. The middle stages run in lanes, the others (and
-    a function :func:`_vectorise` cannot rewrite, with a warning) through CasADi's scalar C,
-    added to the generator ``scalar``."""
+def _kind(stages, where, family: str, kind: str, outputs, scalar, stage: list) -> tuple[str, list]:
+    """Tables and the ``lanes_run`` calls of one derivative ``family`` ("jac" or "hess") of
+    ``kind`` on the stages ``stage`` (inputs at ``where``): of its function, and for "jac" of the
+    rows alone (the jac tables' first output); ``outputs(i, k, fn)``: where each nonzero of
+    output ``k`` of stage ``i`` goes. The middle stages run in lanes, the others (and a function
+    :func:`_vectorise` cannot rewrite, with a warning) through CasADi's scalar C, added to the
+    generator ``scalar``."""
     fn = (stages.jac if family == "jac" else stages.hess)[kind]
     tag, n_in, n_out = f"{family}_{kind}", fn.n_in(), fn.n_out()
     ins = [np.array([where[i][k] for i in stage]) for k in range(n_in)]
@@ -220,23 +222,24 @@ def _kind(stages, where, family: str, kind: str, outputs, scalar, stage: list) -
     code += _table(f"{tag}_out_n", [fn.nnz_out(k) for k in range(n_out)])
     code += f"static const char {tag}_shared[] = {{{', '.join(str(int(x)) for x in shared)}}};\n"
     code += _table(f"{tag}_out_to", range(n_out))
-    name, lanes = fn.name(), "1"
-    if kind == "middle":
-        try:
-            code += _vectorise(_body(fn), f"lanes_{tag}", {k for k, sh in enumerate(shared) if sh},
-                               set(range(n_out)))
-            name, lanes = f"lanes_{tag}", "LANES"
-        except ValueError as e:
-            warnings.warn(f"{e}: the middle stages run one at a time", stacklevel=2)
-    if lanes == "1":
-        scalar.add(fn)
-    call = (f"  lanes_run({name}, {lanes}, {len(stage)}, {n_in}, {tag}_in_n, {tag}_in, {tag}_shared, "
-            f"{n_out}, {tag}_out_n, {tag}_out, {tag}_out_to, src, dst, w);\n")
-    return code, call
+    calls = []
+    for f, vector in [(fn, f"lanes_{tag}")] + ([(stages.rows[kind], f"lanes_g_{kind}")] if family == "jac" else []):
+        name, lanes = f.name(), "1"
+        if kind == "middle":
+            try:
+                code += _vectorise(_body(f), vector, {k for k, sh in enumerate(shared) if sh}, set(range(f.n_out())))
+                name, lanes = vector, "LANES"
+            except ValueError as e:
+                warnings.warn(f"{e}: the middle stages run one at a time", stacklevel=2)
+        if lanes == "1":
+            scalar.add(f)
+        calls.append(f"  lanes_run({name}, {lanes}, {len(stage)}, {n_in}, {tag}_in_n, {tag}_in, {tag}_shared, "
+                     f"{f.n_out()}, {tag}_out_n, {tag}_out, {tag}_out_to, src, dst, w);\n")
+    return code, calls
 
 
 def source(stages, jac: ca.Function, hess: ca.Function) -> str:
-    """C source of ``lanes_jac_g``, ``lanes_hess_l`` and the entry points :data:`ENTRY_POINTS`
+    """C source of ``lanes_g``, ``lanes_jac_g``, ``lanes_hess_l`` and :data:`ENTRY_POINTS`' functions
     (module docstring) for the NLP of ``stages`` (a :class:`admpcc.mpcc.formulation.StageNLP`)
     whose ``nlp_jac_g`` and ``nlp_hess_l`` are ``jac`` and ``hess``; raises ``ValueError`` where
     the stage outputs do not give each of their nonzeros exactly once."""
@@ -283,7 +286,7 @@ def source(stages, jac: ca.Function, hess: ca.Function) -> str:
         link += [(columns(0)[c], where[0][7][n_dyn + r], initial[r, c]) for r, c in zip(*np.nonzero(initial))]
     zero = nx + n_p + 1 + ng  # src's structural zero, its last value (_gather)
     scalar = ca.CodeGenerator("mpcc_lanes.c", {"with_header": False})
-    tables, calls = "", {"jac": "", "hess": ""}
+    tables, calls = "", {"jac": "", "hess": "", "g": ""}
     for kind in dict.fromkeys(stages.kinds):  # first, middle (if T_h > 1), last
         for family, out in (("jac", jac_out), ("hess", hess_out)):
             stage, at = [i for i, k in enumerate(stages.kinds) if k == kind], where
@@ -294,14 +297,15 @@ def source(stages, jac: ca.Function, hess: ca.Function) -> str:
                 lam[:n_dyn] = where[0][7][:n_dyn]
                 stage, at = [0, *stage], [[*where[0][:7], lam], *where[1:]]
             code, call = _kind(stages, at, family, kind, out, scalar, stage)
-            tables, calls[family] = tables + code, calls[family] + call
+            tables, calls[family] = tables + code, calls[family] + call[0]
+            calls["g"] += "".join(call[1:])
     cover["jac"][ones] += 1
     for family, counts in cover.items():
         if not np.all(counts == 1):
             raise ValueError(f"the stages' {family} outputs do not give the NLP's nonzeros once each")
     if np.any(grad_cover > 1):
         raise ValueError("the stages' gradient outputs give a value twice")
-    fns = [f[k] for f in (stages.jac, stages.hess) for k in set(stages.kinds)]
+    fns = [f[k] for f in (stages.rows, stages.jac, stages.hess) for k in set(stages.kinds)]
     sizes = {"NX": nx, "NP": n_p, "NG": ng, "NSRC": zero + 1, "SZW": max(f.sz_w() for f in fns),
              "LANES_IN": max(sum(a.size for a in w) for w in where),
              "LANES_OUT": max(sum(f.nnz_out(k) for k in range(f.n_out())) for f in fns),
@@ -325,6 +329,14 @@ CASADI_SYMBOL_EXPORT int {_sim.LANES_JAC_G}(const double* x, const double* p, do
   if (jac) for (int k = 0; k < {len(ones)}; k++) jac[jac_ones[k]] = 1.0;
 {calls["jac"]}  return 0;
 }}
+CASADI_SYMBOL_EXPORT int {LANES_G}(const double* x, const double* p, double* g) {{
+  double src[NSRC], w[SZW + 1];
+  double* dst[1] = {{g}};
+  memcpy(src, x, sizeof(double) * NX);
+  memcpy(src + NX, p, sizeof(double) * NP);
+  src[NSRC - 1] = 0.0;
+{calls["g"]}  return 0;
+}}
 CASADI_SYMBOL_EXPORT int {_sim.LANES_HESS_L}(const double* x, const double* p, double sigma, const double* lam,
                                       double* grad, double* hess) {{
   double src[NSRC], w[SZW + 1];
@@ -341,14 +353,17 @@ CASADI_SYMBOL_EXPORT int {_sim.LANES_HESS_L}(const double* x, const double* p, d
 """ + _entry_points(jac, hess))
 
 
-ENTRY_POINTS = {"nlp_jac_g": "lanes_nlp_jac_g", "nlp_hess_l": "lanes_nlp_hess_l"}
+LANES_G = "lanes_g"
+"""``int lanes_g(const double* x, const double* p, double* g)``: the rows alone."""
+ENTRY_POINTS = {"nlp_g": "lanes_nlp_g", "nlp_jac_g": "lanes_nlp_jac_g", "nlp_hess_l": "lanes_nlp_hess_l"}
 """CasADi's entry points of the compiled library and the functions of :func:`source` that their
 bodies call instead (:func:`admpcc.mpcc.codegen.compiled_library`'s ``redirect``)."""
 
 
 def _entry_points(jac: ca.Function, hess: ca.Function) -> str:
     """:data:`ENTRY_POINTS`' functions: CasADi's calling convention (``arg``, ``res``, unused
-    work) on ``lanes_jac_g`` and ``lanes_hess_l``, for the solvers' ``jac`` and ``hess``."""
+    work) on ``lanes_g``, ``lanes_jac_g`` and ``lanes_hess_l``, for the solvers' ``jac`` and
+    ``hess``."""
     if (jac.n_in(), jac.n_out(), hess.n_in()) != (2, 2, 4) or hess.n_out() not in (1, 2):
         raise ValueError("nlp_jac_g must map (x, p) to (g, jac) and nlp_hess_l (x, p, lam_f, lam_g) "
                          "to the Hessian, after the gradient where there are two outputs")
@@ -359,6 +374,9 @@ def _entry_points(jac: ca.Function, hess: ca.Function) -> str:
    Jacobian without g, FATROP the Hessian with the gradient. */
 static const double lanes_zeros[NX > NP ? (NX > NG ? NX : NG) : (NP > NG ? NP : NG)];
 #define LANES_IN_OR_ZERO(k) (arg[k] ? arg[k] : lanes_zeros)
+__attribute__((visibility("hidden"))) int {ENTRY_POINTS["nlp_g"]}{head} {{
+  return {LANES_G}(LANES_IN_OR_ZERO(0), LANES_IN_OR_ZERO(1), res[0]);
+}}
 __attribute__((visibility("hidden"))) int {ENTRY_POINTS["nlp_jac_g"]}{head} {{
   return {_sim.LANES_JAC_G}(LANES_IN_OR_ZERO(0), LANES_IN_OR_ZERO(1), res[0], res[1]);
 }}

@@ -49,8 +49,8 @@ Choices the paper leaves open (all in :class:`admpcc.mpcc.MPCCConfig`):
   compiled once (``compiled``, :mod:`admpcc.mpcc.codegen`); both solvers then evaluate the rows'
   Jacobian and the Lagrangian's Hessian assembled from per-stage SX derivatives (exact, fewer
   instructions than CasADi's derivatives of the whole graph), the middle stages several per
-  vector instruction (:mod:`admpcc.mpcc.lanes`, behind the library's ``nlp_jac_g`` and
-  ``nlp_hess_l``). FATROP also keeps its warm start
+  vector instruction (:mod:`admpcc.mpcc.lanes`, behind the library's ``nlp_g``, ``nlp_jac_g``
+  and ``nlp_hess_l``). FATROP also keeps its warm start
   near the solution (``mu_init = 1e-3``, ``bound_push = bound_frac = 1e-5``, barrier decrease
   factor 0.1), which saves iterations.
 * Failure: a solve that does not report success, or returns non-finite values, is replaced by the
