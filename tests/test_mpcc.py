@@ -278,21 +278,9 @@ def test_warm_start_is_the_previous_plan_shifted_by_one_stage(stadium, fatrop):
     assert not loop["crashed"]
     last = loop["results"][-1]
     x, theta = last.x_pred[1] + 0.01, last.theta_pred[1] + 0.02  # the plant is not the model
-    seen = {}
-    solver = fatrop._solver
-
-    def spy(**kwargs):
-        seen.update(kwargs)
-        return solver(**kwargs)
-
-    spy.stats = solver.stats
-    fatrop._solver = spy
-    try:
-        fatrop.solve(x, theta, eta=ETA)
-    finally:
-        fatrop._solver = solver
+    fatrop.solve(x, theta, eta=ETA)
     n = fatrop.config.T_h
-    guess = np.asarray(seen["x0"], dtype=float).ravel()
+    guess = fatrop._args["x0"].copy()  # what the solver was handed
     z = np.vstack([guess[: n * (NZ + NW)].reshape(n, NZ + NW)[:, :NZ], guess[n * (NZ + NW):][:NZ]])
     np.testing.assert_allclose(z[0, :7], x)
     np.testing.assert_allclose(z[1:n, :7], last.x_pred[2:])

@@ -154,6 +154,17 @@ class MPCC:
             self._library = compiled_library(solver, faster, simd, lanes.ENTRY_POINTS)
             solver = ca.nlpsol("mpcc", c.solver, self._library, opts)
         self._solver = solver
+        # The solver's inputs and outputs bound once to numpy arrays: a call with numpy
+        # arguments converts each to a DM and back, a tenth of a FATROP solve.
+        self._buffer, self._evaluate = solver.buffer()
+        self._args = {name: np.zeros(solver.nnz_in(i)) for i, name in enumerate(solver.name_in())}
+        self._res = {name: np.zeros(solver.nnz_out(i)) for i, name in enumerate(solver.name_out())}
+        for i, a in enumerate(self._args.values()):
+            self._buffer.set_arg(i, memoryview(a))
+        for i, r in enumerate(self._res.values()):
+            self._buffer.set_res(i, memoryview(r))
+        for name, bound in (("lbx", self._lbx), ("ubx", self._ubx), ("lbg", self._lbg), ("ubg", self._ubg)):
+            self._args[name][:] = bound
 
     def _variable_bounds(self):
         c, n, lim = self.config, self.config.T_h, self.limits
@@ -280,15 +291,15 @@ class MPCC:
         p = self.parameters(x0, theta0, q, eta, x_guess)
         ref_xy = p[-(c.T_h + 1) * NREF:].reshape(c.T_h + 1, NREF)[:, :2]
         if np.all(np.isfinite(p)):
-            sol = self._solver(x0=x_guess, p=p, lbx=self._lbx, ubx=self._ubx,
-                               lbg=self._lbg, ubg=self._ubg)
-            stats, sol_x = self._solver.stats(), sol["x"].full().ravel()
+            self._args["x0"][:], self._args["p"][:] = x_guess, p
+            self._evaluate()
+            stats, sol_x = self._buffer.stats(), self._res["x"].copy()
         else:  # a NaN measurement or estimate: not worth a solver call
             stats, sol_x = {"return_status": "non-finite parameters"}, np.full(1, np.nan)
         success = bool(stats.get("success", False)) and bool(np.all(np.isfinite(sol_x)))
         if success:
             self._plan = self._unpack(sol_x)
-            self._multipliers = (sol["lam_x"].full().ravel(), sol["lam_g"].full().ravel())
+            self._multipliers = (self._res["lam_x"].copy(), self._res["lam_g"].copy())
         else:
             self.failures += 1
             self._plan, self._multipliers = guess, None  # the shifted previous plan
