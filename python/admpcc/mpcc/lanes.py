@@ -37,6 +37,12 @@ import numpy as np
 from .. import _sim
 from ..model import eta_from_mu
 
+LANES_G = "lanes_g"
+"""``int lanes_g(const double* x, const double* p, double* g)``: the rows alone."""
+ENTRY_POINTS = {"nlp_g": "lanes_nlp_g", "nlp_jac_g": "lanes_nlp_jac_g", "nlp_hess_l": "lanes_nlp_hess_l"}
+"""CasADi's entry points of the compiled library and the functions of :func:`source` that their
+bodies call instead (:func:`admpcc.mpcc.codegen.compiled_library`'s ``redirect``)."""
+
 _LANE_MATH = ("sin", "cos", "tan", "atan", "atan2", "casadi_sq")  # each has a v<name> below
 _CALL = re.compile(r"\b(" + "|".join(_LANE_MATH) + r")\(")
 _VECTOR = r"""
@@ -223,18 +229,20 @@ def _kind(stages, where, family: str, kind: str, outputs, scalar, stage: list) -
     code += f"static const char {tag}_shared[] = {{{', '.join(str(int(x)) for x in shared)}}};\n"
     code += _table(f"{tag}_out_to", range(n_out))
     calls = []
-    for f, vector in [(fn, f"lanes_{tag}")] + ([(stages.rows[kind], f"lanes_g_{kind}")] if family == "jac" else []):
+    lanes_of = [(fn, f"lanes_{tag}")] + ([(stages.rows[kind], f"lanes_g_{kind}")] if family == "jac" else [])
+    for f, vector in lanes_of:
         name, lanes = f.name(), "1"
         if kind == "middle":
             try:
-                code += _vectorise(_body(f), vector, {k for k, sh in enumerate(shared) if sh}, set(range(f.n_out())))
+                shared_in = {k for k, sh in enumerate(shared) if sh}
+                code += _vectorise(_body(f), vector, shared_in, set(range(f.n_out())))
                 name, lanes = vector, "LANES"
             except ValueError as e:
                 warnings.warn(f"{e}: the middle stages run one at a time", stacklevel=2)
         if lanes == "1":
             scalar.add(f)
-        calls.append(f"  lanes_run({name}, {lanes}, {len(stage)}, {n_in}, {tag}_in_n, {tag}_in, {tag}_shared, "
-                     f"{f.n_out()}, {tag}_out_n, {tag}_out, {tag}_out_to, src, dst, w);\n")
+        calls.append(f"  lanes_run({name}, {lanes}, {len(stage)}, {n_in}, {tag}_in_n, {tag}_in, "
+                     f"{tag}_shared, {f.n_out()}, {tag}_out_n, {tag}_out, {tag}_out_to, src, dst, w);\n")
     return code, calls
 
 
@@ -251,7 +259,7 @@ def source(stages, jac: ca.Function, hess: ca.Function) -> str:
     cover = {"jac": np.zeros(len(jac_at), int), "hess": np.zeros(len(hess_at), int)}
     grad_cover = np.zeros(nx, int)  # the stages may leave structural zeros: at most once each
     if hess.n_out() == 2 and not hess.sparsity_out(0).is_dense():
-        raise ValueError("the entry point passes the Lagrangian's gradient on dense, its pattern is not")
+        raise ValueError("nlp_hess_l's gradient must be dense: its entry point hands it on to lanes_hess_l")
 
     def columns(i):
         return np.concatenate(where[i][:2])  # the stage's variables [z_i, w_i] in x
@@ -278,12 +286,14 @@ def source(stages, jac: ca.Function, hess: ca.Function) -> str:
     n_dyn = where[0][2].size
     ones = [jac_at[(g_rows[i] + r, where[i][2][r])] for i, kind in enumerate(stages.kinds)
             if kind != "last" for r in range(n_dyn)]
-    link = [(where[i][0][r], where[i - 1][7][r], 1.0) for i in range(1, len(stages.kinds)) for r in range(n_dyn)]
+    link = [(where[i][0][r], where[i - 1][7][r], 1.0)  # (gradient index, src index, factor)
+            for i in range(1, len(stages.kinds)) for r in range(n_dyn)]
     # Stage 0's Hessian in an idle middle lane (19 middle stages leave 5 of 24 lanes free); its
     # gradient then lacks the initial rows' J' lam.
     initial = _first_as_middle(stages, n_dyn) if "middle" in stages.kinds else None
     if initial is not None:
-        link += [(columns(0)[c], where[0][7][n_dyn + r], initial[r, c]) for r, c in zip(*np.nonzero(initial))]
+        link += [(columns(0)[c], where[0][7][n_dyn + r], initial[r, c])
+                 for r, c in zip(*np.nonzero(initial))]
     zero = nx + n_p + 1 + ng  # src's structural zero, its last value (_gather)
     scalar = ca.CodeGenerator("mpcc_lanes.c", {"with_header": False})
     tables, calls = "", {"jac": "", "hess": "", "g": ""}
@@ -347,17 +357,11 @@ CASADI_SYMBOL_EXPORT int {_sim.LANES_HESS_L}(const double* x, const double* p, d
   memcpy(src + NX + NP + 1, lam, sizeof(double) * NG);
   src[NSRC - 1] = 0.0;
   if (grad) memset(grad, 0, sizeof(double) * NX);
-{calls["hess"]}  if (grad) for (int k = 0; k < NLINK; k++) grad[link_to[k]] += link_coef[k] * src[link_from[k]];
+{calls["hess"]}  if (grad)
+    for (int k = 0; k < NLINK; k++) grad[link_to[k]] += link_coef[k] * src[link_from[k]];
   return 0;
 }}
 """ + _entry_points(jac, hess))
-
-
-LANES_G = "lanes_g"
-"""``int lanes_g(const double* x, const double* p, double* g)``: the rows alone."""
-ENTRY_POINTS = {"nlp_g": "lanes_nlp_g", "nlp_jac_g": "lanes_nlp_jac_g", "nlp_hess_l": "lanes_nlp_hess_l"}
-"""CasADi's entry points of the compiled library and the functions of :func:`source` that their
-bodies call instead (:func:`admpcc.mpcc.codegen.compiled_library`'s ``redirect``)."""
 
 
 def _entry_points(jac: ca.Function, hess: ca.Function) -> str:
