@@ -293,6 +293,8 @@ class MPCC:
         if np.all(np.isfinite(p)):
             self._args["x0"][:], self._args["p"][:] = x_guess, p
             self._evaluate()
+            if self._buffer.ret() != 0:  # CasADi's own error, which a plain call raises
+                raise RuntimeError(f"{c.solver}: the solver's evaluation failed (flag {self._buffer.ret()})")
             stats, sol_x = self._buffer.stats(), self._res["x"].copy()
         else:  # a NaN measurement or estimate: not worth a solver call
             stats, sol_x = {"return_status": "non-finite parameters"}, np.full(1, np.nan)
