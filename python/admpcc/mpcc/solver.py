@@ -48,7 +48,9 @@ Choices the paper leaves open (all in :class:`admpcc.mpcc.MPCCConfig`):
   detection needs (:mod:`admpcc.mpcc.formulation`). The NLP's functions are generated as C and
   compiled once (``compiled``, :mod:`admpcc.mpcc.codegen`); both solvers then evaluate the rows'
   Jacobian and the Lagrangian's Hessian assembled from per-stage SX derivatives (exact, fewer
-  instructions than CasADi's derivatives of the whole graph). FATROP also keeps its warm start
+  instructions than CasADi's derivatives of the whole graph), the middle stages several per
+  vector instruction (:mod:`admpcc.mpcc.lanes`, behind the library's ``nlp_g``, ``nlp_jac_g``
+  and ``nlp_hess_l``). FATROP also keeps its warm start
   near the solution (``mu_init = 1e-3``, ``bound_push = bound_frac = 1e-5``, barrier decrease
   factor 0.1), which saves iterations.
 * Failure: a solve that does not report success, or returns non-finite values, is replaced by the
@@ -149,9 +151,20 @@ class MPCC:
             own = {k: solver.get_function(k) for k in ("nlp_jac_g", "nlp_hess_l")}
             faster = stages.derivative_functions(own)
             simd = lanes.source(stages, faster["nlp_jac_g"], faster["nlp_hess_l"])
-            self._library = compiled_library(solver, faster, simd)
+            self._library = compiled_library(solver, faster, simd, lanes.ENTRY_POINTS)
             solver = ca.nlpsol("mpcc", c.solver, self._library, opts)
         self._solver = solver
+        # The solver's inputs and outputs bound once to numpy arrays: a call with numpy
+        # arguments converts each to a DM and back, a tenth of a FATROP solve.
+        self._buffer, self._evaluate = solver.buffer()
+        self._args = {name: np.zeros(solver.nnz_in(i)) for i, name in enumerate(solver.name_in())}
+        self._res = {name: np.zeros(solver.nnz_out(i)) for i, name in enumerate(solver.name_out())}
+        for i, a in enumerate(self._args.values()):
+            self._buffer.set_arg(i, memoryview(a))
+        for i, r in enumerate(self._res.values()):
+            self._buffer.set_res(i, memoryview(r))
+        for name, bound in (("lbx", self._lbx), ("ubx", self._ubx), ("lbg", self._lbg), ("ubg", self._ubg)):
+            self._args[name][:] = bound
 
     def _variable_bounds(self):
         c, n, lim = self.config, self.config.T_h, self.limits
@@ -278,15 +291,17 @@ class MPCC:
         p = self.parameters(x0, theta0, q, eta, x_guess)
         ref_xy = p[-(c.T_h + 1) * NREF:].reshape(c.T_h + 1, NREF)[:, :2]
         if np.all(np.isfinite(p)):
-            sol = self._solver(x0=x_guess, p=p, lbx=self._lbx, ubx=self._ubx,
-                               lbg=self._lbg, ubg=self._ubg)
-            stats, sol_x = self._solver.stats(), sol["x"].full().ravel()
+            self._args["x0"][:], self._args["p"][:] = x_guess, p
+            self._evaluate()
+            if self._buffer.ret() != 0:  # CasADi's own error, which a plain call raises
+                raise RuntimeError(f"{c.solver}: the solver's evaluation failed (flag {self._buffer.ret()})")
+            stats, sol_x = self._buffer.stats(), self._res["x"].copy()
         else:  # a NaN measurement or estimate: not worth a solver call
             stats, sol_x = {"return_status": "non-finite parameters"}, np.full(1, np.nan)
         success = bool(stats.get("success", False)) and bool(np.all(np.isfinite(sol_x)))
         if success:
             self._plan = self._unpack(sol_x)
-            self._multipliers = (sol["lam_x"].full().ravel(), sol["lam_g"].full().ravel())
+            self._multipliers = (self._res["lam_x"].copy(), self._res["lam_g"].copy())
         else:
             self.failures += 1
             self._plan, self._multipliers = guess, None  # the shifted previous plan
