@@ -83,10 +83,17 @@ def test_killed_run_resumes_without_loss_or_duplicates(states, serial, tmp_path)
     proc.wait()
     before = len(LabelStore(out).table(columns=["id"]))
     assert 0 < before < len(serial)
+    killed = LabelStore(out).manifest()["runs"]
+    # The record follows each part, so a kill between the two can leave it one part behind.
+    assert len(killed) == 1 and killed[0]["finished"] is None
+    assert killed[0]["labels"] <= before
     assert subprocess.run(_generate_cli(states, out), stdout=subprocess.DEVNULL).returncode == 0
     ids = LabelStore(out).table(columns=["id"]).column("id").to_pylist()
     assert len(ids) == len(set(ids)) == len(serial)
     _assert_same(serial, _rows(out))
+    runs = LabelStore(out).manifest()["runs"]
+    assert [r["finished"] is None for r in runs] == [True, False]
+    assert runs[1]["labels"] == len(serial) - before
 
 
 def test_a_killed_dask_worker_costs_no_label(states, serial, tmp_path):

@@ -101,23 +101,32 @@ def generate(states_dir, out, *, settings: LabelSettings = LabelSettings(), stri
             manifest["plan"] = {"stride": stride, "limit": limit, "ids": [s["id"] for s in todo_all]}
             manifest["mpcc"] = mpcc
             store.write_manifest(manifest)
-            run = {"started": now(), "code_version": code_version(), "machine": machine(),
-                   "executor": runner.description, "workers": runner.workers, "planned": len(todo)}
+            # The run is recorded before its first label and brought up to date with every part, so a
+            # run that is killed keeps its machine, wall time and count ("finished" stays null).
+            run = {"started": now(), "finished": None, "code_version": code_version(), "machine": machine(),
+                   "executor": runner.description, "workers": runner.workers, "planned": len(todo),
+                   "wall_s": 0.0, "labels": 0, "failed": 0}
+            manifest["runs"].append(run)
+            store.write_manifest(manifest)
             started = time.perf_counter()
-            written, failures = _run(runner, store, todo, problem, settings, digest, part_rows, part_seconds,
-                                     progress, len(todo_all), len(todo_all) - len(todo))
+
+            def record(written: int, failures: int) -> None:
+                run.update({"wall_s": round(time.perf_counter() - started, 1), "labels": written,
+                            "failed": failures})
+                store.write_manifest(manifest)
+
+            _run(runner, store, todo, problem, settings, digest, part_rows, part_seconds,
+                 progress, len(todo_all), len(todo_all) - len(todo), record)
         finally:
             runner.close()
-        run.update({"finished": now(), "wall_s": round(time.perf_counter() - started, 1), "labels": written,
-                    "failed": failures})
-        manifest["runs"].append(run)
+        run["finished"] = now()
         store.write_manifest(manifest)
     finally:
         store.unlock()
     return info(out)
 
 
-def _run(runner, store, todo, problem, settings, digest, part_rows, part_seconds, progress, total, done):
+def _run(runner, store, todo, problem, settings, digest, part_rows, part_seconds, progress, total, done, record):
     from tqdm import tqdm
 
     items = [(s["id"], s) for s in todo]
@@ -135,11 +144,12 @@ def _run(runner, store, todo, problem, settings, digest, part_rows, part_seconds
             if len(buffer) >= part_rows or time.monotonic() - last > part_seconds:
                 store.write_part(buffer)
                 written, buffer, last = written + len(buffer), [], time.monotonic()
+                record(written, failures)
     finally:
         store.write_part(buffer)  # also when interrupted: the finished rows are kept
         written += len(buffer)
+        record(written, failures)
         bar.close()
-    return written, failures
 
 
 def _failed_row(state: dict, why: str, digest: str) -> dict:
