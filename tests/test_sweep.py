@@ -7,6 +7,7 @@ import json
 import pytest
 
 from admpcc import cli
+from admpcc.runs import RaceTimeout
 from admpcc.sweep import (
     COLUMNS,
     StaleRunError,
@@ -118,3 +119,10 @@ def test_bad_requests_fail_before_any_race(tmp_path, capsys):
                      "--out", str(tmp_path / "x")])
     assert code == 2 and "unknown track 'nosuchtrack'" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_a_race_past_its_time_limit_is_stopped_and_left_unfinished(tmp_path):
+    spec = plan_sweep("kart", "mpcc", "quick", ("fatrop",), laps=1)[0].to_dict()
+    with pytest.raises(RaceTimeout, match=r"stopped after 0 s of wall time \(0 s per lap\)"):
+        run_spec(spec, str(tmp_path), timeout_per_lap_s=0.01)
+    assert not (tmp_path / "runs" / "kart-fatrop" / "summary.json").exists()

@@ -7,14 +7,28 @@ PaIML model folder); ``log`` writes ``run.mcap`` and ``plots`` the race's figure
 summary is written last and atomically, so a race whose ``summary.json`` exists is finished and
 is not run again: an interrupted ``admpcc reproduce`` or ``admpcc sweep`` continues where it
 stopped. :mod:`admpcc.reproduce` and :mod:`admpcc.sweep` plan the races.
+
+With a time limit a race runs in a child process (``python -m admpcc.runs``) that is stopped when
+the limit passes: a solver call that never returns (FATROP's restoration phase has been seen to
+loop without end from a car standing at full lock) then costs one race, not the whole run. A
+stopped race has no ``summary.json``: it is reported as unfinished and tried again on the next run.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import subprocess
 import sys
 from pathlib import Path
+
+RACE_TIMEOUT_S = 300.0
+"""Default wall-clock limit per lap of a race (s): several times what a lap of the paper track
+takes with IPOPT on a 2-core machine; raise it for long circuits or slow machines."""
+
+
+class RaceTimeout(RuntimeError):
+    """A race stopped at its time limit."""
 
 
 def scenario_of(spec: dict):
@@ -33,15 +47,33 @@ def scenario_of(spec: dict):
     return dataclasses.replace(s, **changes)
 
 
-def run_spec(spec: dict, out_root: str) -> dict:
+def run_spec(spec: dict, out_root: str, timeout_per_lap_s: float | None = None) -> dict:
     """One race (in any process): its summary, with ``solver`` and the spec under ``"spec"``; a
-    finished race's stored summary is returned as it is."""
-    from .race import run_race
-
+    finished race's stored summary is returned as it is. With ``timeout_per_lap_s`` the race runs
+    in a child process and raises :class:`RaceTimeout` after that many seconds per lap."""
     folder = Path(out_root) / "runs" / spec["key"]
     done = folder / "summary.json"
     if done.is_file():
         return json.loads(done.read_text())
+    if not timeout_per_lap_s:
+        return _race(spec, folder)
+    limit = timeout_per_lap_s * (spec.get("laps") or 1)
+    try:
+        child = subprocess.run([sys.executable, "-m", "admpcc.runs", out_root], input=json.dumps(spec),
+                               capture_output=True, text=True, timeout=limit)
+    except subprocess.TimeoutExpired:
+        raise RaceTimeout(f"stopped after {limit:.0f} s of wall time ({timeout_per_lap_s:.0f} s per lap), "
+                          "before it finished; a solver call that does not return is the usual cause") from None
+    if child.returncode != 0:
+        lines = child.stderr.strip().splitlines()
+        raise RuntimeError(lines[-1] if lines else f"the race's process exited with {child.returncode}")
+    return json.loads(done.read_text())
+
+
+def _race(spec: dict, folder: Path) -> dict:
+    from .race import run_race
+
+    done = folder / "summary.json"
     folder.mkdir(parents=True, exist_ok=True)
     log = folder / "run.mcap" if spec.get("log", True) else None
     summary, *_ = run_race(scenario_of(spec), spec["controller"], progress=False, log_path=log)
@@ -58,9 +90,11 @@ def run_spec(spec: dict, out_root: str) -> dict:
 
 
 def run_all(specs: list[dict], out, executor: str = "dask", workers: int | None = None,
-            scheduler: str | None = None, slurm=None, progress: bool = True) -> dict:
+            scheduler: str | None = None, slurm=None, progress: bool = True,
+            timeout_per_lap_s: float | None = RACE_TIMEOUT_S) -> dict:
     """Every race of ``specs``, as many at a time as the executor has workers; their summaries by
-    key (a race that raised: ``{"error": why}``)."""
+    key (a race that raised or was stopped at its time limit: ``{"error": why}``). ``None`` or 0
+    for ``timeout_per_lap_s``: no limit, each race in the worker's own process."""
     from tqdm import tqdm
 
     from .executors import TaskError, make_executor
@@ -70,7 +104,7 @@ def run_all(specs: list[dict], out, executor: str = "dask", workers: int | None 
     bar = tqdm(total=len(specs), desc="races", unit="race", disable=not progress, file=sys.stderr)
     try:
         items = [(spec["key"], spec) for spec in specs]
-        for key, summary in runner.map(run_spec, items, str(out), in_flight=runner.workers):
+        for key, summary in runner.map(run_spec, items, str(out), timeout_per_lap_s, in_flight=runner.workers):
             results[key] = {"error": summary.why} if isinstance(summary, TaskError) else summary
             bar.update(1)
             bar.set_postfix(crashed=sum(bool(r.get("crashed")) for r in results.values()), refresh=False)
@@ -78,3 +112,8 @@ def run_all(specs: list[dict], out, executor: str = "dask", workers: int | None 
         bar.close()
         runner.close()
     return results
+
+
+if __name__ == "__main__":  # one race in a child process of run_spec: the spec as JSON on stdin
+    spec = json.loads(sys.stdin.read())
+    _race(spec, Path(sys.argv[1]) / "runs" / spec["key"])

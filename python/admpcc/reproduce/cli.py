@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+from ..runs import RACE_TIMEOUT_S
+
 
 def add_parser(sub) -> None:
     r = sub.add_parser("reproduce", help="the paper's Tables I and II, its figures and a robustness table")
@@ -17,6 +19,8 @@ def add_parser(sub) -> None:
     r.add_argument("--scheduler", help="address of a running Dask scheduler")
     r.add_argument("--slurm", help="TOML file with a [slurm] table")
     r.add_argument("--model", help="PaIML model folder (default: the shipped one)")
+    r.add_argument("--race-timeout", type=float, default=RACE_TIMEOUT_S, metavar="S",
+                   help=f"stop a race after S seconds of wall time per lap (default {RACE_TIMEOUT_S:.0f}; 0: no limit)")
     r.add_argument("--quick", action="store_true", help="1 lap and 2 layouts: a first look in a few minutes")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=main)
@@ -29,12 +33,14 @@ def main(args) -> int:
     laps = args.laps or (QUICK["laps"] if args.quick else 10)
     variants = args.variants if args.variants is not None else (QUICK["variants"] if args.quick else 20)
     solvers = ("fatrop", "ipopt") if args.solver == "both" else (args.solver,)
-    if laps < 1 or variants < 0:
-        print(f"admpcc reproduce: --laps must be >= 1 and --variants >= 0, got {laps} and {variants}", file=sys.stderr)
+    if laps < 1 or variants < 0 or args.race_timeout < 0:
+        print(f"admpcc reproduce: --laps must be >= 1, --variants and --race-timeout >= 0, got {laps}, {variants} "
+              f"and {args.race_timeout}", file=sys.stderr)
         return 2
     try:
         path = reproduce(args.out, laps, solvers, variants, args.seed, args.executor, args.workers, args.scheduler,
-                         args.slurm, model=args.model, progress=not args.quiet)
+                         args.slurm, model=args.model, progress=not args.quiet,
+                         timeout_per_lap_s=args.race_timeout)
     except (ExecutorError, LookupError, ValueError, OSError) as e:
         print(f"admpcc reproduce: {e}", file=sys.stderr)
         return 2

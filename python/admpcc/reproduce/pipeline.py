@@ -15,6 +15,7 @@ from pathlib import Path
 
 from ..defaults import SOLVERS
 from ..provenance import code_version, machine, now
+from ..runs import RACE_TIMEOUT_S
 from . import analysis, paper, tables
 from .plan import ZONE_COUNT, ZONE_GAP_M, ZONE_LENGTH_M, ZONE_MU, build_plan
 
@@ -60,7 +61,8 @@ def _figures(results: dict, table: str, solver: str, out: Path, lap: int | None)
 def reproduce(out="runs/reproduce", laps: int = 10, solvers=SOLVERS, variants: int = 20, seed: int = 0,
               executor: str = "dask", workers: int | None = None, scheduler: str | None = None, slurm=None,
               single: str = "single-surface", multi: str = "multi-surface", controllers=paper.CONTROLLERS,
-              model: str | None = None, progress: bool = True) -> Path:
+              model: str | None = None, progress: bool = True,
+              timeout_per_lap_s: float | None = RACE_TIMEOUT_S) -> Path:
     """Run the plan (:func:`admpcc.reproduce.plan.build_plan`) and write the report; returns the
     path of ``report.md``."""
     out = Path(out)
@@ -70,13 +72,13 @@ def reproduce(out="runs/reproduce", laps: int = 10, solvers=SOLVERS, variants: i
     from ..runs import run_all
 
     specs = [{**spec.to_dict(), "plots": spec.log} for spec in plan]
-    results = run_all(specs, out, executor, workers, scheduler, slurm, progress)
+    results = run_all(specs, out, executor, workers, scheduler, slurm, progress, timeout_per_lap_s)
     failed = {k: r["error"] for k, r in results.items() if "error" in r}
     ok = {k: r for k, r in results.items() if "error" not in r}
     by_table = {t: [s for s in ok.values() if s["spec"]["table"] == t] for t in ("I", "II", "robust")}
     t1 = tables.table_rows(by_table["I"], paper.TABLE_I)
     t2 = tables.table_rows(by_table["II"], paper.TABLE_II)
-    rob = tables.robustness_rows(by_table["robust"])
+    rob = tables.robustness_rows(by_table["robust"], [s for s in specs if s["key"] in failed and s["table"] == "robust"])
     tables.write_csv(t1, tables.TABLE_COLUMNS, out / "table1.csv")
     tables.write_csv(t2, tables.TABLE_COLUMNS, out / "table2.csv")
     tables.write_csv(rob, tables.ROBUST_COLUMNS, out / "robustness.csv")

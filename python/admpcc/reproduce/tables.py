@@ -13,7 +13,7 @@ TABLE_COLUMNS = ("controller", "solver", "completed_laps", "laps", "crashed", "c
                  "max_offset_m", "compute_mean_ms", "compute_median_ms", "compute_p99_ms", "solver_failures", "steps",
                  "lap_ratio", "offset_ratio", "paper_lap_s", "paper_offset_m", "paper_lap_ratio", "paper_offset_ratio")
 ROBUST_COLUMNS = ("controller", "solver", "variants", "completed", "completion_rate", "mean_lap_s_completed",
-                  "crash_m")
+                  "crash_m", "unfinished")
 
 
 def _row(summary: dict, paper_table: dict) -> dict:
@@ -43,21 +43,30 @@ def table_rows(summaries: list[dict], paper_table: dict) -> list[dict]:
     return sorted(rows, key=lambda r: (r["solver"], order.get(r["controller"], 99)))
 
 
-def robustness_rows(summaries: list[dict]) -> list[dict]:
+def robustness_rows(summaries: list[dict], unfinished: list[dict] = ()) -> list[dict]:
     """Per controller and solver: variants raced, completion rate, mean lap time of the
-    completed, and where the others crashed (``variant:metres``)."""
+    completed, where the others crashed (``variant:metres``) and the variants whose race did not
+    finish (``unfinished``: the specs of races stopped at their time limit or that raised; they
+    count as not completed)."""
     groups: dict = {}
     for s in summaries:
         groups.setdefault((s["controller"], s["solver"]), []).append(s)
+    stopped: dict = {}
+    for spec in unfinished:
+        groups.setdefault((spec["controller"], spec["solver"]), [])
+        stopped.setdefault((spec["controller"], spec["solver"]), []).append(spec["variant"])
     order = {c: i for i, c in enumerate(paper.CONTROLLERS)}
     rows = []
     for (c, solver), group in sorted(groups.items(), key=lambda kv: (kv[0][1], order.get(kv[0][0], 99))):
         done = [s for s in group if not s["crashed"] and s["completed_laps"] >= s["laps_requested"]]
         crashes = sorted((s["spec"]["variant"], s["crash_progress_m"]) for s in group if s["crashed"])
-        rows.append({"controller": c, "solver": solver, "variants": len(group), "completed": len(done),
-                     "completion_rate": len(done) / len(group),
+        missing = sorted(stopped.get((c, solver), []))
+        raced = len(group) + len(missing)
+        rows.append({"controller": c, "solver": solver, "variants": raced, "completed": len(done),
+                     "completion_rate": len(done) / raced,
                      "mean_lap_s_completed": float(np.mean([s["avg_lap_time_s"] for s in done])) if done else None,
-                     "crash_m": " ".join(f"{v}:{m:.0f}" for v, m in crashes)})
+                     "crash_m": " ".join(f"{v}:{m:.0f}" for v, m in crashes),
+                     "unfinished": " ".join(str(v) for v in missing)})
     return rows
 
 
@@ -97,9 +106,10 @@ def markdown_table(rows: list[dict]) -> str:
 
 
 def markdown_robustness(rows: list[dict]) -> str:
-    lines = ["| controller | solver | completed | rate | mean lap of the completed [s] | crashes (variant:m) |",
-             "|---|---|---:|---:|---:|---|"]
+    lines = ["| controller | solver | completed | rate | mean lap of the completed [s] | crashes (variant:m) "
+             "| unfinished (variant) |", "|---|---|---:|---:|---:|---|---|"]
     for r in rows:
         lines.append(f"| {r['controller']} | {r['solver']} | {r['completed']}/{r['variants']} | "
-                     f"{100 * r['completion_rate']:.0f} % | {_cell(r['mean_lap_s_completed'])} | {r['crash_m'] or '-'} |")
+                     f"{100 * r['completion_rate']:.0f} % | {_cell(r['mean_lap_s_completed'])} | {r['crash_m'] or '-'} "
+                     f"| {r['unfinished'] or '-'} |")
     return "\n".join(lines)
