@@ -263,6 +263,22 @@ def test_failure_falls_back_to_the_shifted_plan(stadium, fatrop):
     assert good.success and good.failures == 1
 
 
+def test_after_a_horizon_of_failures_the_plan_starts_again_from_the_car(stadium, fatrop):
+    x0, y0, phi0 = stadium.pose(20.0)
+    x = np.array([x0, y0, phi0, 12.0, 0, 0, 0])
+    fatrop.reset(x, 20.0)
+    assert fatrop.solve(x, 20.0, eta=ETA).success
+    n = fatrop.config.T_h
+    for _ in range(n):
+        assert not fatrop.solve(x, 20.0, eta=np.full(7, np.nan)).success
+    recovered = fatrop.solve(x, 20.0, eta=ETA)
+    assert recovered.success and recovered.failures == n  # the count of the race is kept
+    guess = fatrop._args["x0"].copy()
+    fatrop.reset(x, 20.0)
+    fatrop.solve(x, 20.0, eta=ETA)
+    np.testing.assert_array_equal(guess, fatrop._args["x0"])  # the guess of a fresh start
+
+
 def test_iteration_limit_counts_failures_and_never_returns_nan(stadium):
     mpcc = MPCC(stadium, MPCCConfig(max_iter=1))
     x0, y0, phi0 = stadium.pose(0.0)

@@ -121,6 +121,7 @@ class MPCC:
         self._plan: _Plan | None = None
         self._multipliers = None  # (lam_x, lam_g) of the last successful solve
         self._fresh = False  # True while the plan is reset's guess, not yet shifted
+        self._misses = 0  # failed solves in a row: the plan is that many shifts past its last solution
 
     # -- NLP ----------------------------------------------------------------------------------
     def _build(self) -> None:
@@ -194,6 +195,10 @@ class MPCC:
     # -- warm start ---------------------------------------------------------------------------
     def reset(self, x0, theta0: float) -> None:
         """Forget the previous plan; start from a coasting roll-out of ``x0`` along the line."""
+        self._seed(x0, theta0)
+        self.failures = 0
+
+    def _seed(self, x0, theta0: float) -> None:
         c, n = self.config, self.config.T_h
         z, w = np.zeros((n + 1, NZ)), np.zeros((n, NW))
         z[0, :NX], z[0, NX] = np.asarray(x0, dtype=float), theta0
@@ -202,8 +207,7 @@ class MPCC:
             z[i + 1, :NX] = self._model.step(z[i, :NX], np.zeros(NU), ETA_GT).full().ravel()
             z[i + 1, 3] = max(z[i + 1, 3], c.vx_min)
             z[i + 1, NX] = z[i, NX] + c.dt * w[i, 2]
-        self._plan, self._fresh = _Plan(z, w, np.zeros(NEND)), True
-        self.failures = 0
+        self._plan, self._fresh, self._misses = _Plan(z, w, np.zeros(NEND)), True, 0
 
     @staticmethod
     def _shifted(plan: _Plan) -> _Plan:
@@ -282,6 +286,11 @@ class MPCC:
         x0[3] = max(x0[3], c.vx_min) if x0[3] == x0[3] else x0[3]
         if self._plan is None:
             self.reset(x0, theta0)
+        elif self._misses >= c.T_h:
+            # After T_h failures in a row every stage of the guess is an extrapolation of
+            # extrapolations (speeds of -100 m/s, steering past its bounds were seen), from which
+            # FATROP's restoration phase can loop without end: start again from the car.
+            self._seed(x0, theta0)
         guess = self._plan if self._fresh else self._shifted(self._plan)
         self._fresh = False
         # Progress is kept relative to theta0, which makes the lap wrap-around invisible here.
@@ -300,10 +309,10 @@ class MPCC:
             stats, sol_x = {"return_status": "non-finite parameters"}, np.full(1, np.nan)
         success = bool(stats.get("success", False)) and bool(np.all(np.isfinite(sol_x)))
         if success:
-            self._plan = self._unpack(sol_x)
+            self._plan, self._misses = self._unpack(sol_x), 0
             self._multipliers = (self._res["lam_x"].copy(), self._res["lam_g"].copy())
         else:
-            self.failures += 1
+            self.failures, self._misses = self.failures + 1, self._misses + 1
             self._plan, self._multipliers = guess, None  # the shifted previous plan
         plan, lim = self._plan, self.limits
         u0 = np.array([_clamp(plan.w[0, 0], lim["ddelta_max"]),
