@@ -78,7 +78,8 @@ def reproduce(out="runs/reproduce", laps: int = 10, solvers=SOLVERS, variants: i
     by_table = {t: [s for s in ok.values() if s["spec"]["table"] == t] for t in ("I", "II", "robust")}
     t1 = tables.table_rows(by_table["I"], paper.TABLE_I)
     t2 = tables.table_rows(by_table["II"], paper.TABLE_II)
-    rob = tables.robustness_rows(by_table["robust"], [s for s in specs if s["key"] in failed and s["table"] == "robust"])
+    unfinished = [s for s in specs if s["key"] in failed and s["table"] == "robust"]
+    rob = tables.robustness_rows(by_table["robust"], unfinished)
     tables.write_csv(t1, tables.TABLE_COLUMNS, out / "table1.csv")
     tables.write_csv(t2, tables.TABLE_COLUMNS, out / "table2.csv")
     tables.write_csv(rob, tables.ROBUST_COLUMNS, out / "robustness.csv")

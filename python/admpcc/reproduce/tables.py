@@ -80,7 +80,8 @@ def write_csv(rows: list[dict], columns, path) -> Path:
     return path
 
 
-def _cell(v, digits: int = 2) -> str:
+def cell(v, digits: int = 2) -> str:
+    """A table cell: ``-`` for missing, yes/no, floats to ``digits`` places."""
     if v is None:
         return "-"
     if isinstance(v, bool):
@@ -95,13 +96,13 @@ def markdown_table(rows: list[dict]) -> str:
     lines = [head, "|---|---|" + "---:|" * 10]
     for r in rows:
         crash = f"{r['crash_m']:.0f} m" if r["crashed"] else "-"
-        paper_lap = "crashed" if r["paper_lap_s"] is None and r["paper_offset_m"] is None else _cell(r["paper_lap_s"])
+        paper_lap = "crashed" if r["paper_lap_s"] is None and r["paper_offset_m"] is None else cell(r["paper_lap_s"])
         lines.append(
-            f"| {r['controller']} | {r['solver']} | {r['completed_laps']}/{r['laps']} | {crash} | {_cell(r['lap_s'])} | "
-            f"{_cell(r['vx'], 3)} | {_cell(r['offset_m'], 3)} / {_cell(r['max_offset_m'], 2)} | "
-            f"{_cell(r['compute_mean_ms'])} / {_cell(r['compute_median_ms'])} / {_cell(r['compute_p99_ms'])} | "
-            f"{r['solver_failures']} | {_cell(r['lap_ratio'], 3)} ({_cell(r['paper_lap_ratio'], 3)}) | "
-            f"{_cell(r['offset_ratio'], 3)} ({_cell(r['paper_offset_ratio'], 3)}) | {paper_lap} |")
+            f"| {r['controller']} | {r['solver']} | {r['completed_laps']}/{r['laps']} | {crash} | {cell(r['lap_s'])} | "
+            f"{cell(r['vx'], 3)} | {cell(r['offset_m'], 3)} / {cell(r['max_offset_m'], 2)} | "
+            f"{cell(r['compute_mean_ms'])} / {cell(r['compute_median_ms'])} / {cell(r['compute_p99_ms'])} | "
+            f"{r['solver_failures']} | {cell(r['lap_ratio'], 3)} ({cell(r['paper_lap_ratio'], 3)}) | "
+            f"{cell(r['offset_ratio'], 3)} ({cell(r['paper_offset_ratio'], 3)}) | {paper_lap} |")
     return "\n".join(lines)
 
 
@@ -110,6 +111,6 @@ def markdown_robustness(rows: list[dict]) -> str:
              "| unfinished (variant) |", "|---|---|---:|---:|---:|---|---|"]
     for r in rows:
         lines.append(f"| {r['controller']} | {r['solver']} | {r['completed']}/{r['variants']} | "
-                     f"{100 * r['completion_rate']:.0f} % | {_cell(r['mean_lap_s_completed'])} | {r['crash_m'] or '-'} "
+                     f"{100 * r['completion_rate']:.0f} % | {cell(r['mean_lap_s_completed'])} | {r['crash_m'] or '-'} "
                      f"| {r['unfinished'] or '-'} |")
     return "\n".join(lines)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..reproduce.tables import cell as _cell
 from ..reproduce.tables import write_csv
 
 COLUMNS = ("track", "solver", "controller", "scenario", "scale", "laps", "completed_laps", "completed",
@@ -36,14 +37,6 @@ def table_rows(plan, results: dict) -> list[dict]:
 def write_table_csv(rows: list[dict], path):
     """``sweep.csv`` (:data:`COLUMNS`; empty cells for missing values)."""
     return write_csv(rows, COLUMNS, path)
-
-
-def _cell(v, digits: int = 2) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    return f"{v:.{digits}f}" if isinstance(v, float) else str(v)
 
 
 def completion(rows: list[dict]) -> dict[str, tuple[int, int]]:
