@@ -3,6 +3,10 @@ races' summary.json, the montage, resuming, and the plan of ``all`` (made, not r
 
 import csv
 import json
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import pytest
 
@@ -126,3 +130,28 @@ def test_a_race_past_its_time_limit_is_stopped_and_left_unfinished(tmp_path):
     with pytest.raises(RaceTimeout, match=r"stopped after 0 s of wall time \(0 s per lap\)"):
         run_spec(spec, str(tmp_path), timeout_per_lap_s=0.01)
     assert not (tmp_path / "runs" / "kart-fatrop" / "summary.json").exists()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_a_race_process_ends_with_the_process_that_started_it(tmp_path):
+    spec = plan_sweep("kart", "mpcc", "quick", ("fatrop",), laps=1)[0].to_dict()
+    code = "import json, sys; from admpcc.runs import run_spec; run_spec(json.loads(sys.argv[1]), sys.argv[2], 300)"
+    parent = subprocess.Popen([sys.executable, "-c", code, json.dumps(spec), str(tmp_path)])
+    children, deadline = [], time.monotonic() + 60
+    while not children and time.monotonic() < deadline:
+        children = subprocess.run(["pgrep", "-P", str(parent.pid)], capture_output=True, text=True).stdout.split()
+        time.sleep(0.05)
+    assert children, "the race's process did not start"
+    parent.kill()
+    parent.wait()
+    child, deadline = Path(f"/proc/{children[0]}"), time.monotonic() + 10
+    while _alive(child) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not _alive(child)
+
+
+def _alive(proc: Path) -> bool:
+    try:
+        return proc.joinpath("stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"  # a zombie has ended
+    except FileNotFoundError:
+        return False

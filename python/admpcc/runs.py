@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -59,8 +61,8 @@ def run_spec(spec: dict, out_root: str, timeout_per_lap_s: float | None = None) 
         return _race(spec, folder)
     limit = timeout_per_lap_s * (spec.get("laps") or 1)
     try:
-        child = subprocess.run([sys.executable, "-m", "admpcc.runs", out_root], input=json.dumps(spec),
-                               capture_output=True, text=True, timeout=limit)
+        child = subprocess.run([sys.executable, "-m", "admpcc.runs", out_root, str(os.getpid())],
+                               input=json.dumps(spec), capture_output=True, text=True, timeout=limit)
     except subprocess.TimeoutExpired:
         raise RaceTimeout(f"stopped after {limit:.0f} s of wall time ({timeout_per_lap_s:.0f} s per lap), "
                           "before it finished; a solver call that does not return is the usual cause") from None
@@ -114,6 +116,20 @@ def run_all(specs: list[dict], out, executor: str = "dask", workers: int | None 
     return results
 
 
+def _end_with_parent(parent: int) -> None:
+    """Linux: this process is killed when its parent dies, so that a race whose worker was killed
+    (and is rerun elsewhere) does not go on writing into the same folder."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:  # the parent was already gone
+        os._exit(1)
+
+
 if __name__ == "__main__":  # one race in a child process of run_spec: the spec as JSON on stdin
+    _end_with_parent(int(sys.argv[2]))
     spec = json.loads(sys.stdin.read())
     _race(spec, Path(sys.argv[1]) / "runs" / spec["key"])
