@@ -100,7 +100,6 @@ def generate(states_dir, out, *, settings: LabelSettings = LabelSettings(), stri
             manifest["states"]["path"] = os.path.relpath(Path(states_dir).resolve(), store.path.resolve())
             manifest["plan"] = {"stride": stride, "limit": limit, "ids": [s["id"] for s in todo_all]}
             manifest["mpcc"] = mpcc
-            store.write_manifest(manifest)
             # The run is recorded before its first label and brought up to date with every part, so a
             # run that is killed keeps its machine, wall time and count ("finished" stays null).
             run = {"started": now(), "finished": None, "code_version": code_version(), "machine": machine(),
