@@ -155,3 +155,10 @@ def _alive(proc: Path) -> bool:
         return proc.joinpath("stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"  # a zombie has ended
     except FileNotFoundError:
         return False
+
+
+def test_the_time_limit_counts_the_scenarios_laps_when_the_spec_leaves_them(tmp_path):
+    spec = plan_sweep("kart", "mpcc", "single-surface", ("fatrop",))[0].to_dict()
+    assert spec["laps"] is None  # 10 laps, the scenario's
+    with pytest.raises(RaceTimeout, match=r"stopped after 1 s of wall time \(0 s per lap\)"):
+        run_spec(spec, str(tmp_path), timeout_per_lap_s=0.1)

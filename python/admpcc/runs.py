@@ -59,7 +59,7 @@ def run_spec(spec: dict, out_root: str, timeout_per_lap_s: float | None = None) 
         return json.loads(done.read_text())
     if not timeout_per_lap_s:
         return _race(spec, folder)
-    limit = timeout_per_lap_s * (spec.get("laps") or 1)
+    limit = timeout_per_lap_s * scenario_of(spec).laps  # a sweep's spec leaves the laps to its scenario
     try:
         child = subprocess.run([sys.executable, "-m", "admpcc.runs", out_root, str(os.getpid())],
                                input=json.dumps(spec), capture_output=True, text=True, timeout=limit)
