@@ -205,25 +205,32 @@ def _peak_slip(eta: np.ndarray, axle: str) -> np.ndarray:
 
 
 class _Centreline:
-    """The track's signed curvature and the braking envelope on its export grid."""
+    """The track's signed curvature, and the MPCC's viability envelope on its export grid."""
 
-    def __init__(self, track, profile_factor: float, v_cap: float):
+    def __init__(self, track, half_width: float | None, config):
         from .model import ReferencePath
+        from .model.line import driving_line
 
-        self.ref = ReferencePath.from_export(track.export())
+        self.ref = ReferencePath.from_export(track.export(), half_width=half_width)
         self.kappa = self.ref.dx * self.ref.ddy - self.ref.dy * self.ref.ddx  # > 0: left-hand
         self.length = self.ref.length
-        self.profile_factor, self.v_cap = profile_factor, v_cap
+        self.config = config
+        self.line = driving_line(self.ref, config.line_settings) if config.line else None
 
     def curvature(self, theta: np.ndarray) -> np.ndarray:
         return self.ref.sample(self.kappa, theta)
 
     def envelope(self, theta: float, eta: np.ndarray, params) -> float | None:
+        from .model.line import viability_envelope
+
         mu, ca = float(min(eta[0], eta[3])), float(eta[6])
         if not (math.isfinite(mu) and math.isfinite(ca) and mu > 0 and ca > 0):
             return None
-        v = self.ref.braking_speed(self.profile_factor * mu * params.g,
-                                   self.profile_factor * ca * params.accel_max, self.v_cap)
+        c = self.config
+        v = viability_envelope(self.ref, self.line, mu, ca, params,
+                               c.ddelta_max or getattr(params, "ddelta_max", 0.4),
+                               c.accel_max or getattr(params, "accel_max", 3.5),
+                               c.profile_factor, c.v_max)
         return float(self.ref.sample(v, theta))
 
 
@@ -266,27 +273,23 @@ def _tyres(steps: CrashSteps, win: slice, params) -> dict:
             "full_lock_s": float(np.sum(lock) * steps.dt), "solver_failures": int(np.sum(~steps.solver_ok[win]))}
 
 
-def analyse_crash(steps: CrashSteps, track, params=None, profile_factor: float | None = None,
-                  v_cap: float | None = None) -> CrashAnalysis | None:
+def analyse_crash(steps: CrashSteps, track, params=None, half_width: float | None = None,
+                  config=None) -> CrashAnalysis | None:
     """The facts of the crash in ``steps`` (None if the car did not crash) on ``track``
-    (:class:`admpcc.Track`, as raced: scaled). ``profile_factor`` and ``v_cap`` of the envelope
-    default to :class:`admpcc.mpcc.MPCCConfig`'s ``profile_factor`` and ``v_max``; ``params``
-    to :class:`admpcc.VehicleParams`."""
+    (:class:`admpcc.Track`, as raced: scaled, with the race's ``half_width``, None: the track's
+    own widths). The envelope is that of the MPCC of ``config``
+    (:class:`admpcc.mpcc.MPCCConfig`, default: its defaults); ``params`` default to
+    :class:`admpcc.VehicleParams`."""
     from .model import VehicleParams
+    from .mpcc.settings import MPCCConfig
 
     if steps.states.shape[0] != steps.crashed.shape[0]:
         raise ValueError(f"steps disagree in length: {steps.states.shape[0]} states, "
                          f"{steps.crashed.shape[0]} crash flags")
     if not steps.crashed.any():
         return None
-    if profile_factor is None or v_cap is None:
-        from .mpcc.settings import MPCCConfig
-
-        config = MPCCConfig()
-        profile_factor = config.profile_factor if profile_factor is None else profile_factor
-        v_cap = config.v_max if v_cap is None else v_cap
     params = params or VehicleParams()
-    line = _Centreline(track, profile_factor, v_cap)
+    line = _Centreline(track, half_width, config or MPCCConfig())
     ic = int(np.argmax(steps.crashed))
     i0 = max(0, ic - round(WINDOW_S / steps.dt))
     lap_shift = float(steps.theta[i0] - steps.progress[i0])  # lap theta = progress + lap_shift (mod length)
@@ -313,8 +316,9 @@ def analyse_crash(steps: CrashSteps, track, params=None, profile_factor: float |
         **_tyres(steps, slice(i0, ic + 1), params), window_s=float((ic - i0) * steps.dt))
 
 
-def explain_crash(steps: CrashSteps, track, params=None, **envelope) -> str | None:
-    """The sentence of :meth:`CrashAnalysis.sentence`, or None if the car did not crash;
-    ``envelope``: ``profile_factor`` and ``v_cap`` of :func:`analyse_crash`."""
-    analysis = analyse_crash(steps, track, params, **envelope)
+def explain_crash(steps: CrashSteps, track, params=None, half_width: float | None = None,
+                  config=None) -> str | None:
+    """The sentence of :meth:`CrashAnalysis.sentence`, or None if the car did not crash; the
+    arguments of :func:`analyse_crash`."""
+    analysis = analyse_crash(steps, track, params, half_width, config)
     return None if analysis is None else analysis.sentence()

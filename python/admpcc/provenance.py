@@ -17,6 +17,18 @@ from pathlib import Path
 from . import __version__
 
 _PACKAGE = Path(__file__).resolve().parent
+CACHE_ENV = "ADMPCC_CACHE"
+"""Environment variable naming the folder of every cache of admpcc (downloaded tracks, compiled
+MPCC libraries, driving lines); default ``${XDG_CACHE_HOME:-~/.cache}/admpcc``."""
+
+
+def cache_folder(kind: str) -> Path:
+    """The cache folder of one ``kind`` of artefact (it need not exist yet)."""
+    root = os.environ.get(CACHE_ENV)
+    if root:
+        return Path(root).expanduser() / kind
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg).expanduser() if xdg else Path.home() / ".cache") / "admpcc" / kind
 
 
 def code_version() -> str:

@@ -94,7 +94,7 @@ def summarize(scenario: Scenario, controller_name: str, sim: Sim, surface: Surfa
         "counts": _counts(rows),
         "steps": len(rows),
         "surface_zones": zones,
-        "crash_reason": (explain_crash(steps_from_rows(rows, scenario.dt), sim.track, params)
+        "crash_reason": (explain_crash(steps_from_rows(rows, scenario.dt), sim.track, params, scenario.half_width)
                          if sim.crashed else None),
     }
 

@@ -32,8 +32,9 @@ from typing import Iterable, NamedTuple
 
 import numpy as np
 
+from .provenance import CACHE_ENV, cache_folder
+
 TRACK_PATH_ENV = "ADMPCC_TRACK_PATH"
-CACHE_ENV = "ADMPCC_CACHE"
 TRACKS_URL_ENV = "ADMPCC_TRACKS_URL"
 DEFAULT_TRACKS_URL = "https://raw.githubusercontent.com/TUMFTM/racetrack-database/master/tracks/"
 
@@ -88,12 +89,7 @@ class TrackEntry(NamedTuple):
 
 def user_track_cache() -> Path:
     """The folder downloads go to (it need not exist yet)."""
-    root = os.environ.get(CACHE_ENV)
-    if root:
-        return Path(root).expanduser() / "tracks"
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
-    return base / "admpcc" / "tracks"
+    return cache_folder("tracks")
 
 
 def search_path() -> list[tuple[Path, str]]:

@@ -119,9 +119,7 @@ class ReferencePath:
         deceleration ``a_brake``: ``v_i^2 = min_{j >= i} (v_j^2 + 2 a_brake (s_j - s_i))``, a
         reversed running minimum over two laps so that the wrap-around is included.
         """
-        kappa = np.abs(self.dx * self.ddy - self.dy * self.ddx)
-        v2 = np.minimum(a_lat / np.maximum(kappa, 1e-9), v_cap**2)
-        s = np.concatenate([self.theta, self.theta + self.length])
-        c = np.tile(v2, 2) + 2 * a_brake * s
-        v2_safe = np.minimum.accumulate(c[::-1])[::-1] - 2 * a_brake * s
-        return np.sqrt(v2_safe[: self.theta.size])
+        from .line import speed_envelope
+
+        kappa = self.dx * self.ddy - self.dy * self.ddx
+        return speed_envelope(self.theta, self.length, kappa, None, a_lat, a_brake, None, v_cap)

@@ -22,6 +22,7 @@ from pathlib import Path
 import casadi as ca
 
 from .. import _sim
+from ..provenance import cache_folder
 
 # -O2 with the host's instructions (vector units, FMA); the cache key holds what "native" means
 # on this machine. No -ffast-math: finite-math would hide NaNs.
@@ -87,8 +88,7 @@ def compiled_library(solver: ca.Function, replace: dict, extra: str, redirect: d
     gen.add(solver.oracle())
     for name in solver.get_function():
         gen.add(replace.get(name) or solver.get_function(name))
-    xdg = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    cache = Path(os.environ.get("ADMPCC_CACHE") or Path(xdg) / "admpcc") / "mpcc"
+    cache = cache_folder("mpcc")
     cc = os.environ.get("CC", "gcc")
     # The CPU's widest path is what "native" gives; a narrower one takes the rest away.
     narrower = () if simd == _sim.simd_paths()[0] else _NARROWER[simd]

@@ -2,10 +2,10 @@
 
 Notation as in :mod:`admpcc.mpcc`. The problem is stage-wise, the layout FATROP needs: variables
 ``[z_0, w_0, z_1, w_1, ..., z_T_h, end]`` with ``z_i = [x_i, theta_i]``,
-``w_i = [ddelta_i, Fa_i / m, v_i, s_i, t_i]`` (edge and tyre slacks) and ``end`` the slacks of
-stage ``T_h``; each stage's rows are its dynamics (``z_{i+1} - [x_i + g, theta_i + dt v_i]``)
+``w_i = [ddelta_i, Fa_i / m, v_i, s_i, t_i, u_i]`` (edge, tyre and viability slacks) and ``end`` the slacks of
+stage ``T_h`` (edge, viability, tyre); each stage's rows are its dynamics (``z_{i+1} - [x_i + g, theta_i + dt v_i]``)
 followed by its path rows; ``x_0`` and ``theta_0`` are fixed by equality rows at stage 0.
-Parameters ``p = [x0, theta0, q, eta, weights, v_lim, ref_0, ..., ref_T_h]`` with ``ref_i`` the
+Parameters ``p = [x0, theta0, q, eta, weights, ref_0, ..., ref_T_h]`` with ``ref_i`` the
 stage's linearised reference (``NREF`` values, see :meth:`admpcc.mpcc.MPCC.parameters`).
 
 Every stage is one CasADi SX Function of its own variables (three kinds: first, middle, last), and
@@ -28,10 +28,10 @@ from ..model.reference import contour_lag
 from ..model.vehicle import peak_slip, slip_angles
 
 NZ = NX + 1  # stage state: vehicle state and theta
-NW = NU + 3  # stage input: ddelta, Fa/m, v, edge slack, tyre slack
-NEND = 3  # stage T_h's input: edge, speed and tyre slacks
-NREF = 7  # per-stage reference: xc, yc, cos Phi, sin Phi, theta_bar, w_left, w_right
-NPC = NX + 1 + 3 + 8 + 1  # stage parameters shared by all stages but eta: x0, theta0, q, weights, v_lim
+NW = NU + 4  # stage input: ddelta, Fa/m, v, edge, tyre and speed slacks
+NEND = 3  # stage T_h's input: edge, viability and tyre slacks
+NREF = 9  # per stage: xc, yc, cos Phi, sin Phi, theta_bar, w_left, w_right, 1 / sigma, v_lim
+NPC = NX + 1 + 3 + 8  # stage parameters shared by all stages but eta: x0, theta0, q, weights
 _KINDS = ("first", "middle", "last")
 
 
@@ -43,13 +43,13 @@ def _stage(kind: str, config, params, step):
     pc, eta, ref = ca.SX.sym("pc", NPC), ca.SX.sym("eta", NETA), ca.SX.sym("ref", NREF)
     x0p, th0p, qp = pc[:NX], pc[NX], pc[NX + 1:NX + 4]
     r_dd, r_acc, s_l1, s_l2, v_l1, v_l2, t_l1, t_l2 = (pc[NX + 4 + j] for j in range(8))
-    vlim = pc[NPC - 1]
     xi, th = z[:NX], z[NX]
-    xc, yc, cphi, sphi, thbar, wl, wr = (ref[j] for j in range(NREF))
+    xc, yc, cphi, sphi, thbar, wl, wr, inv_sigma, vlim = (ref[j] for j in range(NREF))
     e_c, e_perp = contour_lag(xi[0], xi[1], xc, yc, cphi, sphi)
-    e_l = e_perp + (th - thbar)
-    s, s_t = (w[0], w[2]) if kind == "last" else (w[3], w[4])
-    cost = qp[0] * e_c**2 + qp[1] * e_l**2 + s_l1 * s + s_l2 * s**2 + t_l1 * s_t + t_l2 * s_t**2
+    e_l = e_perp * inv_sigma + (th - thbar)  # in centre-line metres, like theta
+    s, s_v, s_t = (w[0], w[1], w[2]) if kind == "last" else (w[3], w[5], w[4])
+    cost = (qp[0] * e_c**2 + qp[1] * e_l**2 + s_l1 * s + s_l2 * s**2 + t_l1 * s_t + t_l2 * s_t**2
+            + v_l1 * s_v + v_l2 * s_v**2)
     rows = []
     if kind != "last":
         dd, acc, v = w[0], w[1], w[2]
@@ -67,17 +67,20 @@ def _stage(kind: str, config, params, step):
         rows += [(e_c - s - wr, -np.inf, -c.boundary_margin),
                  (-e_c - s - wl, -np.inf, -c.boundary_margin),
                  (ca.vertcat(a_f, -a_f) - s_t - peak_f, -np.inf, 0.0),
-                 (ca.vertcat(a_r, -a_r) - s_t - peak_r, -np.inf, 0.0)]
+                 (ca.vertcat(a_r, -a_r) - s_t - peak_r, -np.inf, 0.0),
+                 # Viability, at every stage and not only the last (or the plan keeps its speed
+                 # and its place and moves only in its last stages, which it never reaches):
+                 # under the envelope and, with the driving line, near it (the envelope is the
+                 # line's). One slack for both.
+                 (xi[3] - s_v - vlim, -np.inf, 0.0)]
+        if c.line and c.tube is not None:
+            rows.append((ca.vertcat(e_c, -e_c) - s_v, -np.inf, c.tube))
     if kind == "last":
-        # Viability of the end state, which a 1 s horizon cannot see past: slow enough to brake
-        # for every corner ahead, and not heading into an edge (its lateral position
-        # extrapolated by terminal_lookahead seconds stays on the track).
-        s_v = w[1]
-        cost += v_l1 * s_v + v_l2 * s_v**2
+        # The end state, which a 1 s horizon cannot see past, not heading into an edge: its
+        # lateral position extrapolated by terminal_lookahead seconds stays on the track.
         dpsi = xi[2] - ca.atan2(sphi, cphi)
         e_look = e_c - c.terminal_lookahead * (xi[3] * ca.sin(dpsi) + xi[4] * ca.cos(dpsi))
-        rows += [(xi[3] - s_v - vlim, -np.inf, 0.0),
-                 (e_look - s - wr, -np.inf, -c.boundary_margin),
+        rows += [(e_look - s - wr, -np.inf, -c.boundary_margin),
                  (-e_look - s - wl, -np.inf, -c.boundary_margin)]
     return (z, w, z_next, pc, eta, ref), cost, rows
 
@@ -124,10 +127,10 @@ class StageNLP:
         self.w = [ca.MX.sym(f"w{i}", NW if i < n else NEND) for i in range(n + 1)]
         self.x = ca.vertcat(*[ca.vertcat(self.z[i], self.w[i]) for i in range(n + 1)])
         x0p, th0p, qp = ca.MX.sym("x0", NX), ca.MX.sym("theta0"), ca.MX.sym("q", 3)
-        self.eta, wp, vlim = ca.MX.sym("eta", NETA), ca.MX.sym("weights", 8), ca.MX.sym("v_lim")
+        self.eta, wp = ca.MX.sym("eta", NETA), ca.MX.sym("weights", 8)
         self.ref = ca.MX.sym("ref", NREF, n + 1)
-        self.pc = ca.vertcat(x0p, th0p, qp, wp, vlim)
-        self.p = ca.vertcat(x0p, th0p, qp, self.eta, wp, vlim, ca.vec(self.ref))
+        self.pc = ca.vertcat(x0p, th0p, qp, wp)
+        self.p = ca.vertcat(x0p, th0p, qp, self.eta, wp, ca.vec(self.ref))
         stages = list(enumerate(self.kinds))
         self.f = config.cost_scale * sum(self._cost[k](*self.args(i)) for i, k in stages)
         self.g = ca.vertcat(*[self.rows[k](*self.args(i)) for i, k in stages])

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..defaults import DT, M_MPCC, Q0, SOLVER, T_H
+from ..model.line import LineSettings
 
 
 @dataclass(frozen=True)
@@ -44,8 +45,20 @@ class MPCCConfig:
     boundary_margin: float = 0.5
     """Distance kept between the planned centre of mass and the track edge, m (room for the
     car's body and for the reference's linearisation)."""
-    terminal_speed_limit: bool = True
-    """Hold ``vx`` at stage ``T_h`` under the track's braking-speed profile (soft row)."""
+    line: bool = True
+    """Linearise the stages on the driving line of :mod:`admpcc.model.line` (contour error,
+    edges and the terminal rows measured from it) and take the viability envelope along it;
+    ``False``: on the centre line, with the centre line's braking-speed profile (the choice before
+    the driving line, kept for comparison)."""
+    tube: float | None = 1.0
+    """With ``line``: every stage after the first within this distance of the driving line, m
+    (soft rows, sharing the speed rows' slack), so that the envelope it is held under is that of
+    the line it is on; None: no such rows."""
+    line_settings: LineSettings = LineSettings()
+    """How the driving line is found (:class:`admpcc.model.line.LineSettings`)."""
+    speed_rows: bool = True
+    """Hold ``vx`` of every stage after the first under the viability envelope
+    (:meth:`MPCC.speed_envelope`; soft rows)."""
     profile_factor: float = 0.85
     """Share of the peak grip and of full braking that the braking-speed profile may use."""
     terminal_lookahead: float = 0.5
@@ -55,7 +68,10 @@ class MPCCConfig:
     multiplier makes the penalty exact: the row gives way only when it cannot be kept; the edge
     ranks first."""
     speed_slack: tuple[float, float] = (1e5, 1e4)
-    """Penalty of the terminal speed row's slack, per m/s."""
+    """Penalty of the viability rows' slack (per m/s of speed over the envelope, or m outside
+    the tube). The linear weight
+    exceeds ``T_h`` times the largest ``q_v`` of the box ``Q`` (the progress reward of 1 m/s more
+    at every stage of the horizon), so the rows give way only where they cannot be kept."""
     tyre_slack: tuple[float, float] = (1e6, 1e7)
     """Penalty of the tyre-slip rows' slack, per rad of slip beyond the limit."""
     slip_factor: float = 1.0

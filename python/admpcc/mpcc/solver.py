@@ -35,13 +35,26 @@ Choices the paper leaves open (all in :class:`admpcc.mpcc.MPCCConfig`):
   formula (``tyre_slack``). Past the peak a tyre only loses grip and scrubs; without these rows
   the plans use full lock as an extra brake (the model has no friction ellipse) and spin or run
   wide.
+* Driving line (``line``, default on): the stages are linearised on a line through the corridor
+  that the car can drive (:mod:`admpcc.model.line`: least curvature and curvature change, near
+  the centre line where that costs nothing, never tighter than needed), not on the centre line
+  itself: ``e_c`` and the edges are measured from the line (the widths from it to the edges),
+  ``e_l`` is the line's along-track error in centre-line metres (``e_perp / sigma``, ``sigma``
+  the line's metres per centre-line metre), so that ``theta`` stays the centre line's progress
+  (the race's, PaIML's and the Diff-MPCC's). In a hairpin tighter than the car's turning circle
+  the line is a wider arc through the corridor; a tangent linearisation of the centre line there
+  would turn by half a radian per metre and misplace the edges by metres.
 * Terminal viability: a 1 s horizon braking at 3.5 m/s^2 sees 3.5 m/s of speed reduction, far less
   than a hairpin after a straight needs. Soft rows at ``T_h`` make a plan end in a state that can
-  go on: ``vx_T_h`` under the track's braking-speed profile (``ReferencePath.braking_speed``
-  with ``profile_factor`` of the peak friction of the weaker axle and of full braking), and the
-  edge rows again for the position extrapolated ``terminal_lookahead`` seconds along the lateral
-  velocity, so that no plan ends heading into an edge. Without them the plans brake too late
-  for the hairpins of the paper's track.
+  go on: ``vx_T_h`` under the viability envelope (``MPCC.speed_envelope``: the corner speed of
+  the line's curvature under ``profile_factor`` of the believed peak friction of the weaker axle,
+  and of the steering rate for the line's curvature change, braked back at ``profile_factor`` of
+  full braking; it tightens when the MHE's ``eta`` drops), the end state within
+  ``terminal_tube`` of the line (the envelope is the line's), and the edge rows again for the
+  position extrapolated ``terminal_lookahead`` seconds along the lateral velocity, so that no
+  plan ends heading into an edge. The rows' slacks carry an exact (linear) penalty larger than
+  ``T_h`` times the largest ``q_v`` of ``Q``. Without them the plans brake too late for the
+  hairpins of the paper's track.
 * Solvers: IPOPT with MUMPS (reference) and FATROP (fast path) on the same NLP, stage-wise
   ``[x_i, theta_i, ddelta_i, Fa_i/m, v_i, s_i, t_i]`` with the dynamics rows of each stage before
   its path rows and ``x_0`` fixed by equality rows at stage 0, the layout FATROP's manual structure
@@ -68,6 +81,7 @@ import numpy as np
 
 from ..defaults import ETA_GT
 from ..model import NU, NX, ReferencePath
+from ..model.line import driving_line, viability_envelope
 from ..model.twin import build_model, default_params
 from . import lanes
 from .codegen import compiled_library
@@ -109,6 +123,10 @@ class MPCC:
     def __init__(self, ref: ReferencePath, config: MPCCConfig = MPCCConfig(), params=None):
         self.ref = ref
         self.config = config
+        self.line = driving_line(ref, config.line_settings) if config.line else None
+        # The path the stages are linearised on: the driving line, or the centre line itself.
+        self.path = ref if self.line is None else self.line["path"]
+        self._inv_sigma = np.ones(ref.theta.size) if self.line is None else 1.0 / self.line["sigma"]
         self.params = default_params() if params is None else params
         spec = {"delta_max": 0.4189, "ddelta_max": 0.4, "accel_max": 3.5}
         self.limits = {k: getattr(config, k) if getattr(config, k) is not None
@@ -171,26 +189,33 @@ class MPCC:
         c, n, lim = self.config, self.config.T_h, self.limits
         lz, uz = np.full(NZ, -np.inf), np.full(NZ, np.inf)
         lz[3], lz[6], uz[6] = c.vx_min, -lim["delta_max"], lim["delta_max"]
-        lw = np.array([-lim["ddelta_max"], -lim["accel_max"], 0.0, 0.0, 0.0])
-        uw = np.array([lim["ddelta_max"], lim["accel_max"], c.v_max, np.inf, np.inf])
+        lw = np.array([-lim["ddelta_max"], -lim["accel_max"], 0.0, 0.0, 0.0, 0.0])
+        uw = np.array([lim["ddelta_max"], lim["accel_max"], c.v_max, np.inf, np.inf, np.inf])
         free = np.full(NZ, np.inf)  # x_0 is fixed by equality rows, not by bounds
         lbx = [-free, lw] + [lz, lw] * (n - 1) + [lz, np.zeros(NEND)]
         ubx = [free, uw] + [uz, uw] * (n - 1) + [uz, np.full(NEND, np.inf)]
         return np.concatenate(lbx), np.concatenate(ubx)
 
-    def _terminal_speed_limit(self, theta: float, eta: np.ndarray) -> float:
+    def speed_envelope(self, eta: np.ndarray) -> np.ndarray:
+        """The viability envelope (m/s, on ``ref``'s grid) under the believed ``eta``: the
+        envelope of :mod:`admpcc.model.line` on the driving line (the centre line when
+        ``config.line`` is off: no steering-rate term), with ``profile_factor`` of the peak
+        friction of the weaker axle, of full braking (scaled by the drive gain ``Ca``) and of
+        the steering rate; all NaN when ``eta`` is not finite."""
         c = self.config
-        if not c.terminal_speed_limit:
-            return c.v_max
-        # Weaker axle's peak friction; the drive gain Ca scales the braking force.
         key = (round(float(min(eta[0], eta[3])), 3), round(float(eta[6]), 3))
         if not all(np.isfinite(key)):
-            return np.nan
+            return np.full(self.ref.theta.size, np.nan)
         if key not in self._speed_profiles:
-            a_lat = c.profile_factor * key[0] * self.params.g
-            a_brake = c.profile_factor * key[1] * self.limits["accel_max"]
-            self._speed_profiles[key] = self.ref.braking_speed(a_lat, a_brake, c.v_max)
-        return float(self.ref.sample(self._speed_profiles[key], theta))
+            self._speed_profiles[key] = viability_envelope(
+                self.ref, self.line, *key, self.params, self.limits["ddelta_max"],
+                self.limits["accel_max"], c.profile_factor, c.v_max)
+        return self._speed_profiles[key]
+
+    def _speed_limits(self, theta: np.ndarray, eta: np.ndarray) -> np.ndarray:
+        if not self.config.speed_rows:
+            return np.full(theta.shape, self.config.v_max)
+        return self.ref.sample(self.speed_envelope(eta), theta)
 
     # -- warm start ---------------------------------------------------------------------------
     def reset(self, x0, theta0: float) -> None:
@@ -266,12 +291,12 @@ class MPCC:
         # Linearise at the centre-line points nearest to the warm-start positions: the
         # warm-start theta itself runs ahead of the car by the lag error, which at the end of the
         # horizon is about q_v / (2 q_l dt) = 2.5 m with the default weights.
-        thbar[1:] = self.ref.refine(guess[stage[1:]], guess[stage[1:] + 1], thbar[1:])
-        xc, yc, cphi, sphi, wl, wr = self.ref.evaluate(thbar)
-        vlim = self._terminal_speed_limit(thbar[-1], eta)
-        ref = np.column_stack([xc, yc, cphi, sphi, thbar, wl, wr])
+        thbar[1:] = self.path.refine(guess[stage[1:]], guess[stage[1:] + 1], thbar[1:])
+        xc, yc, cphi, sphi, wl, wr = self.path.evaluate(thbar)
+        ref = np.column_stack([xc, yc, cphi, sphi, thbar, wl, wr,
+                               self.ref.sample(self._inv_sigma, thbar), self._speed_limits(thbar, eta)])
         return np.concatenate([np.asarray(x0, dtype=float), [theta0], np.asarray(q, dtype=float),
-                               np.asarray(eta, dtype=float), self._weights, [vlim], ref.ravel()])
+                               np.asarray(eta, dtype=float), self._weights, ref.ravel()])
 
     # -- solve --------------------------------------------------------------------------------
     def solve(self, x0, theta0: float, q=None, eta=None) -> MPCCResult:
