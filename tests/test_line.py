@@ -8,7 +8,7 @@ import pytest
 
 from admpcc._sim import Track
 from admpcc.model import ReferencePath, VehicleParams, eta_from_mu
-from admpcc.model.line import driving_line, speed_envelope, viability_envelope
+from admpcc.model.line import drivability, driving_line, speed_envelope, viability_envelope
 from admpcc.mpcc import MPCC, MPCCConfig
 
 HARD = Path(__file__).resolve().parents[1] / "tracks" / "hard.csv"
@@ -67,3 +67,13 @@ def test_a_plan_before_the_hairpin_ends_under_the_envelope(hard, mu):
     # to a metre or two: 0.17 m/s per metre of the envelope's braking slope here.
     assert res.x_pred[-1, 3] <= hard.sample(envelope, res.theta_pred[-1]) + 0.5
     assert res.x_pred[-1, 3] < x0[3] - 1.0 and res.u0[1] < 0
+
+
+def test_drivability_tells_a_corridor_too_narrow_for_the_hairpin(hard):
+    wide = drivability(hard, PARAMS)
+    assert wide["drivable"] and wide["drivable_at_edge"]
+    assert wide["centre"][0] < 2.1 and wide["line"][0] > wide["turning_radius_m"]
+    narrow = ReferencePath.from_export(Track.from_csv(str(HARD)).export(), half_width=2.5)
+    tight = drivability(narrow, PARAMS)  # the 2 m hairpin's outside edge at 4.5 m from its centre
+    assert not tight["drivable_at_edge"] and tight["edge"][0] < tight["turning_radius_m"]
+    assert abs(tight["edge"][1] - wide["centre"][1]) < 10.0  # found at that hairpin

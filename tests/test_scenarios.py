@@ -93,6 +93,7 @@ def test_full_file_loads(tmp_path):
         solver = "fatrop"
         T_h = 25
         q = [2, 500.0, 100.0]
+        mu = 0.8
         [controller.mhe]
         T = 8
         c = 0.7
@@ -109,7 +110,8 @@ def test_full_file_loads(tmp_path):
         vx0=0.0,
         laps=3,
         dt=0.04,
-        controller=ControllerSettings("fatrop", 25, (2.0, 500.0, 100.0), MheSettings(8, 0.7, 0.5)),
+        controller=ControllerSettings("fatrop", 25, (2.0, 500.0, 100.0), MheSettings(8, 0.7, 0.5),
+                                      mu=0.8),
         description="everything set",
         source=str(path),
     )
@@ -172,6 +174,7 @@ def test_minimal_file_takes_defaults_and_scales_the_tracks_layout(tmp_path):
         ('track = "kart"\n[controller]\nq = [1, 2]', "controller.q: must be a list of 3"),
         ('track = "kart"\n[controller]\nq = [1, -2, 3]', "controller.q[1]: must be > 0, got -2"),
         ('track = "kart"\n[controller]\nT_h = 0', "controller.T_h: must be a positive integer"),
+        ('track = "kart"\n[controller]\nmu = 0', "controller.mu: must lie in (0, 2]"),
         ('track = "kart"\n[controller.mhe]\nT = 1', "controller.mhe.T: must be an integer >= 2"),
         ('track = "kart"\n[controller.mhe]\nc = 1.5', "controller.mhe.c: must lie in (0, 1]"),
         ('track = "kart"\n[controller.mhe]\nsigma = -1', "controller.mhe.sigma: must be >= 0"),

@@ -38,6 +38,8 @@ def _cmd_tracks(args) -> int:
                 print(f"{entry.name:<16} {entry.source:<8} {entry.path}")
         elif args.action == "fetch":
             print(tracks.fetch_track(args.name, base_url=args.url))
+        elif args.action == "check":
+            return _check_tracks(args, tracks)
         else:
             return _show_track(args, tracks)
     except (LookupError, RuntimeError, ValueError) as e:
@@ -61,6 +63,27 @@ def _show_track(args, tracks) -> int:
     tracks.plot_track(path, out, scale=scale, half_width=half_width, zones=zones, default_mu=default_mu)
     print(out)
     return 0
+
+
+def _check_tracks(args, tracks) -> int:
+    from . import Track
+    from .model import ReferencePath, VehicleParams
+    from .model.line import drivability
+
+    names = [n for a in args.names for n in a.split(",") if n]
+    print("| track | centre line R_min (at) | driving line R_min (at) | at the edge R_min | verdict |")
+    print("|---|---|---|---|---|")
+    bad = 0
+    for name in names:
+        track = Track.from_csv(tracks.resolve_track(name), scale=args.scale)
+        d = drivability(ReferencePath.from_export(track.export(), half_width=args.half_width), VehicleParams())
+        verdict = ("drivable" if d["drivable"] else "tighter than the car inside the MPCC's margin"
+                   if d["drivable_at_edge"] else "cannot be driven: no line inside the corridor turns wide enough")
+        bad += not d["drivable_at_edge"]
+        print(f"| {name} | {d['centre'][0]:.2f} m ({d['centre'][1]:.0f} m) | {d['line'][0]:.2f} m "
+              f"({d['line'][1]:.0f} m) | {d['edge'][0]:.2f} m | {verdict} |")
+    print(f"turning radius at full lock: {d['turning_radius_m']:.2f} m")
+    return 1 if bad else 0
 
 
 def _cmd_mhe(args) -> int:
@@ -142,6 +165,11 @@ def build_parser() -> argparse.ArgumentParser:
     fetch = tsub.add_parser("fetch", help="download a circuit of the TUM FTM racetrack database")
     fetch.add_argument("name")
     fetch.add_argument("--url", help="base URL (default: $ADMPCC_TRACKS_URL or the public database)")
+    tcheck = tsub.add_parser("check", help="can the car drive round every corner inside the corridor?")
+    tcheck.add_argument("names", nargs="+", help="track names or CSV paths (space- or comma-separated)")
+    tcheck.add_argument("--scale", type=float, default=1.0)
+    tcheck.add_argument("--half-width", type=float, default=None,
+                        help="metres from the centre line to either edge (default: the CSV's widths)")
     tr.set_defaults(func=_cmd_tracks)
 
     mhe = sub.add_parser("mhe", help="moving horizon estimator tools")

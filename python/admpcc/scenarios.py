@@ -32,6 +32,7 @@ A custom scenario is a TOML file; every key is optional except ``track``::
     q = [2.0, 800.0, 300.0]  # q_c, q_l, q_v (default: admpcc.defaults.Q0)
     model = "models/mine"   # PaIML model folder of diff-mpcc and ad-mpcc (default: the shipped one)
     q_period = 1            # control steps between two predictions of q
+    mu = 0.7                # peak friction mpcc and diff-mpcc plan with (default: eta_gt's 1.2)
     [controller.mhe]
     T = 10                  # window length, samples
     c = 0.8                 # forgetting factor
@@ -88,7 +89,9 @@ class ControllerSettings:
     """MPCC solver (``ipopt`` or ``fatrop``), horizon ``T_h`` (stages), ``q = (q_c, q_l, q_v)``
     (the fixed weights of ``mpcc`` and ``a-mpcc``), the MHE's settings, and for the learned
     controllers the PaIML ``model`` folder (``None``: the shipped one) and ``q_period``, the
-    control steps between two predictions of ``q``."""
+    control steps between two predictions of ``q``; ``mu``, the peak friction whose ``eta(mu)``
+    the fixed-``eta`` controllers (``mpcc``, ``diff-mpcc``) plan with (``None``: SPEC's
+    ``eta_gt``, mu 1.2, the paper's choice)."""
 
     solver: str = RACE_SOLVER
     T_h: int = T_H
@@ -96,6 +99,7 @@ class ControllerSettings:
     mhe: MheSettings = field(default_factory=MheSettings)
     model: str | None = None
     q_period: int = 1
+    mu: float | None = None
 
 
 @dataclass(frozen=True)
@@ -240,7 +244,7 @@ def parse_surface(
 
 
 def _parse_controller(data: Any, where: str, base_dir: Path | None = None) -> ControllerSettings:
-    table = _table(where, "controller", data, {"solver", "T_h", "q", "mhe", "model", "q_period"})
+    table = _table(where, "controller", data, {"solver", "T_h", "q", "mhe", "model", "q_period", "mu"})
     default = ControllerSettings()
     solver = table.get("solver", default.solver)
     if solver not in SOLVERS:
@@ -256,7 +260,9 @@ def _parse_controller(data: Any, where: str, base_dir: Path | None = None) -> Co
         raise _fail(where, "controller.model", f"must be a model folder, got {model!r}")
     if model is not None and base_dir is not None:
         model = str((base_dir / Path(model).expanduser()).resolve())
+    mu = table.get("mu")
     return ControllerSettings(
+        mu=None if mu is None else _mu(where, "controller.mu", mu),
         model=model,
         q_period=_positive_int(where, "controller.q_period", table.get("q_period", 1)),
         solver=solver,

@@ -18,11 +18,11 @@ class DiffMPCCController(MPCCLoop):
 
     name = "diff-mpcc"
 
-    def __init__(self, track, *, model=None, q_period: int = 1, **settings):
+    def __init__(self, track, *, model=None, q_period: int = 1, eta=None, **settings):
         from ..paiml import PaIMLModel, WeightPredictor
 
         super().__init__(track, **settings)
-        self.eta = np.asarray(ETA_GT, dtype=float)
+        self.eta = np.asarray(ETA_GT if eta is None else eta, dtype=float)
         self.weights = WeightPredictor(PaIMLModel.load(model), q_period, self.params)
 
     def reset(self, obs: Observation) -> None:

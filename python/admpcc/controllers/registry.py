@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..model import VehicleParams
+from ..model import VehicleParams, eta_from_mu
 from .ad_mpcc import ADMPCCController
 from .ampcc import AMPCCController
 from .diff_mpcc import DiffMPCCController
@@ -24,4 +24,6 @@ def make_controller(name: str, track, scenario, params: VehicleParams | None = N
         settings.update(mhe_T=c.mhe.T, mhe_c=c.mhe.c, mhe_sigma=c.mhe.sigma)
     if name in ("diff-mpcc", "ad-mpcc"):
         settings.update(model=c.model, q_period=c.q_period)
+    if name in ("mpcc", "diff-mpcc") and c.mu is not None:
+        settings["eta"] = eta_from_mu(c.mu)
     return CONTROLLERS[name](track, **settings)

@@ -6,6 +6,8 @@
   on its own (``from admpcc.model.twin import build_model``) so that ``import admpcc`` does
   not load CasADi.
 * :mod:`.reference`: the MPCC's centre line on a uniform arc-length grid.
+* :mod:`.line`: the driving line through the corridor the MPCC linearises on, and the viability
+  envelope along it (imported on its own: it needs CasADi and SciPy).
 """
 
 from ..defaults import ETA_GT

@@ -10,10 +10,12 @@ metres that minimises::
 
     sum_k h_k [kappa_k^2 + rate_weight kappa'_k^2 + offset_weight n_k^2]
 
-under ``-(w_right - margin) <= n <= w_left - margin`` (and short of each corner's centre of
-curvature on the inside), with ``kappa`` the line's discrete (Menger) curvature and ``kappa'`` its
-derivative along the line: the smoothest, least-curved line that stays near the centre line
-(``offset_weight``) where curvature does not demand otherwise.
+under ``-(w_right - margin) <= n <= w_left - margin`` (and at most half way to each corner's
+centre of curvature on the inside, where the offset points would bunch and fold), with
+``kappa`` the line's discrete (Menger) curvature, ``kappa'`` its derivative along the line and
+``h_k`` the line's point spacing: the smoothest, least-curved line that stays near the centre
+line (``offset_weight``) where curvature does not demand otherwise. The line is the periodic
+cubic spline through the optimised points, parametrised by the centre line's ``theta``.
 
 :func:`speed_envelope` is the highest speed at each point of a line from which every later corner
 can be taken: the corner speed ``min(sqrt(a_lat / |kappa|), kappa_rate / |kappa'|)`` (lateral grip;
@@ -37,8 +39,8 @@ class LineSettings:
     """How :func:`driving_line` trades curvature, smoothness and distance from the centre line."""
 
     spacing: float = 0.5
-    """Grid spacing along the centre line, m: fine enough for a 2 m hairpin, coarse enough for a
-    sub-second solve on a 5 km circuit."""
+    """Grid spacing along the centre line, m: fine enough for a 2 m hairpin (at 1 m the spline
+    through the optimised points overshoots there and turns tighter than they do)."""
     margin: float = 0.75
     """Distance kept between the line and either edge, m (the MPCC's ``boundary_margin`` plus
     room for the plan to move about the line)."""
@@ -188,3 +190,24 @@ def viability_envelope(ref, line: dict | None, mu: float, ca: float, params, dde
     rate = profile_factor * ddelta_max / (params.lf + params.lr)
     return speed_envelope(line["s"], line["s_length"], line["kappa"], line["dkappa"], a_lat,
                           a_brake, rate, v_cap)
+
+
+def drivability(ref, params, delta_max: float = 0.4189, settings: LineSettings = LineSettings()) -> dict:
+    """Whether a car of ``params`` (turning radius ``L / tan(delta_max)`` at full lock) can drive
+    round every corner of ``ref`` inside its corridor: the tightest radius of the centre line, of
+    the driving line with ``settings`` (the MPCC's), and of the least-curved line with no margin
+    and almost no pull to the centre line (the centre of mass up to the edge, the plant's own
+    limit), with where along the centre line each is (m). A corner whose least-curved line is
+    tighter than the turning radius cannot be driven at any speed."""
+    from dataclasses import replace
+
+    kappa_c = np.abs(ref.dx * ref.ddy - ref.dy * ref.ddx)
+    out = {"turning_radius_m": (params.lf + params.lr) / np.tan(delta_max),
+           "centre": (1.0 / kappa_c.max(), float(ref.theta[np.argmax(kappa_c)]))}
+    widest = replace(settings, margin=0.0, offset_weight=1e-6)  # least curvature, edge to edge
+    for name, s in (("line", settings), ("edge", widest)):
+        k = np.abs(driving_line(ref, s)["kappa"])
+        out[name] = (1.0 / k.max(), float(ref.theta[np.argmax(k)]))
+    out["drivable"] = out["line"][0] >= out["turning_radius_m"]
+    out["drivable_at_edge"] = out["edge"][0] >= out["turning_radius_m"]
+    return out

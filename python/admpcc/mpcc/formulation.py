@@ -2,8 +2,8 @@
 
 Notation as in :mod:`admpcc.mpcc`. The problem is stage-wise, the layout FATROP needs: variables
 ``[z_0, w_0, z_1, w_1, ..., z_T_h, end]`` with ``z_i = [x_i, theta_i]``,
-``w_i = [ddelta_i, Fa_i / m, v_i, s_i, t_i, u_i]`` (edge, tyre and viability slacks) and ``end`` the slacks of
-stage ``T_h`` (edge, viability, tyre); each stage's rows are its dynamics (``z_{i+1} - [x_i + g, theta_i + dt v_i]``)
+``w_i = [ddelta_i, Fa_i / m, v_i, s_i, t_i, u_i]`` (edge, tyre, speed and tube slacks) and ``end`` the slacks of
+stage ``T_h`` (edge, speed, tyre, tube); each stage's rows are its dynamics (``z_{i+1} - [x_i + g, theta_i + dt v_i]``)
 followed by its path rows; ``x_0`` and ``theta_0`` are fixed by equality rows at stage 0.
 Parameters ``p = [x0, theta0, q, eta, weights, ref_0, ..., ref_T_h]`` with ``ref_i`` the
 stage's linearised reference (``NREF`` values, see :meth:`admpcc.mpcc.MPCC.parameters`).
@@ -28,8 +28,8 @@ from ..model.reference import contour_lag
 from ..model.vehicle import peak_slip, slip_angles
 
 NZ = NX + 1  # stage state: vehicle state and theta
-NW = NU + 4  # stage input: ddelta, Fa/m, v, edge, tyre and speed slacks
-NEND = 3  # stage T_h's input: edge, viability and tyre slacks
+NW = NU + 5  # stage input: ddelta, Fa/m, v, edge, tyre, speed and tube slacks
+NEND = 4  # stage T_h's input: edge, speed, tyre and tube slacks
 NREF = 9  # per stage: xc, yc, cos Phi, sin Phi, theta_bar, w_left, w_right, 1 / sigma, v_lim
 NPC = NX + 1 + 3 + 8  # stage parameters shared by all stages but eta: x0, theta0, q, weights
 _KINDS = ("first", "middle", "last")
@@ -47,9 +47,9 @@ def _stage(kind: str, config, params, step):
     xc, yc, cphi, sphi, thbar, wl, wr, inv_sigma, vlim = (ref[j] for j in range(NREF))
     e_c, e_perp = contour_lag(xi[0], xi[1], xc, yc, cphi, sphi)
     e_l = e_perp * inv_sigma + (th - thbar)  # in centre-line metres, like theta
-    s, s_v, s_t = (w[0], w[1], w[2]) if kind == "last" else (w[3], w[5], w[4])
+    s, s_v, s_t, s_n = (w[0], w[1], w[2], w[3]) if kind == "last" else (w[3], w[5], w[4], w[6])
     cost = (qp[0] * e_c**2 + qp[1] * e_l**2 + s_l1 * s + s_l2 * s**2 + t_l1 * s_t + t_l2 * s_t**2
-            + v_l1 * s_v + v_l2 * s_v**2)
+            + v_l1 * (s_v + s_n) + v_l2 * (s_v**2 + s_n**2))
     rows = []
     if kind != "last":
         dd, acc, v = w[0], w[1], w[2]
@@ -71,10 +71,11 @@ def _stage(kind: str, config, params, step):
                  # Viability, at every stage and not only the last (or the plan keeps its speed
                  # and its place and moves only in its last stages, which it never reaches):
                  # under the envelope and, with the driving line, near it (the envelope is the
-                 # line's). One slack for both.
+                 # line's). A slack each: a shared one let a plan off the tube go over the
+                 # envelope for free.
                  (xi[3] - s_v - vlim, -np.inf, 0.0)]
         if c.line and c.tube is not None:
-            rows.append((ca.vertcat(e_c, -e_c) - s_v, -np.inf, c.tube))
+            rows.append((ca.vertcat(e_c, -e_c) - s_n, -np.inf, c.tube))
     if kind == "last":
         # The end state, which a 1 s horizon cannot see past, not heading into an edge: its
         # lateral position extrapolated by terminal_lookahead seconds stays on the track.

@@ -52,7 +52,7 @@ class MPCCConfig:
     the driving line, kept for comparison)."""
     tube: float | None = 1.0
     """With ``line``: every stage after the first within this distance of the driving line, m
-    (soft rows, sharing the speed rows' slack), so that the envelope it is held under is that of
+    (soft rows, with the speed rows' penalty), so that the envelope it is held under is that of
     the line it is on; None: no such rows."""
     line_settings: LineSettings = LineSettings()
     """How the driving line is found (:class:`admpcc.model.line.LineSettings`)."""
@@ -68,8 +68,8 @@ class MPCCConfig:
     multiplier makes the penalty exact: the row gives way only when it cannot be kept; the edge
     ranks first."""
     speed_slack: tuple[float, float] = (1e5, 1e4)
-    """Penalty of the viability rows' slack (per m/s of speed over the envelope, or m outside
-    the tube). The linear weight
+    """Penalty of the viability rows' slacks (per m/s of speed over the envelope, per m
+    outside the tube). The linear weight
     exceeds ``T_h`` times the largest ``q_v`` of the box ``Q`` (the progress reward of 1 m/s more
     at every stage of the horizon), so the rows give way only where they cannot be kept."""
     tyre_slack: tuple[float, float] = (1e6, 1e7)

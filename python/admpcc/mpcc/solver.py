@@ -12,7 +12,8 @@ Problem, solved every period from the measured ``x_0`` and its projection ``thet
          |delta| <= 0.4189, vx >= 2, |ddelta| <= 0.4, |Fa| <= 3.5 m,
          -(w_left - margin) - s_i <= e_c,i <= (w_right - margin) + s_i   (i >= 1),
          |alpha_f,i|, |alpha_r,i| <= slip_factor * alpha_peak(eta) + t_i      (i >= 1),
-         terminal viability rows (below), all slacks >= 0.
+         vx_i <= envelope(theta_bar_i) + u_i, |e_c,i| <= tube + n_i      (i >= 1, below),
+         all slacks >= 0, with e_c measured from the driving line (below).
 
 ``e_c > 0`` is right of the centre line. The paper's sum stops at ``T_h - 1``; the errors at
 ``x_{T_h}`` are added so that the last input is paid for by the state it produces.
@@ -44,17 +45,19 @@ Choices the paper leaves open (all in :class:`admpcc.mpcc.MPCCConfig`):
   (the race's, PaIML's and the Diff-MPCC's). In a hairpin tighter than the car's turning circle
   the line is a wider arc through the corridor; a tangent linearisation of the centre line there
   would turn by half a radian per metre and misplace the edges by metres.
-* Terminal viability: a 1 s horizon braking at 3.5 m/s^2 sees 3.5 m/s of speed reduction, far less
-  than a hairpin after a straight needs. Soft rows at ``T_h`` make a plan end in a state that can
-  go on: ``vx_T_h`` under the viability envelope (``MPCC.speed_envelope``: the corner speed of
-  the line's curvature under ``profile_factor`` of the believed peak friction of the weaker axle,
-  and of the steering rate for the line's curvature change, braked back at ``profile_factor`` of
-  full braking; it tightens when the MHE's ``eta`` drops), the end state within
-  ``terminal_tube`` of the line (the envelope is the line's), and the edge rows again for the
+* Viability: a 1 s horizon braking at 3.5 m/s^2 sees 3.5 m/s of speed reduction, far less than a
+  hairpin after a straight needs. Soft rows at every stage after the first hold the plan in
+  states that can go on: ``vx_i`` under the viability envelope (``MPCC.speed_envelope``: the
+  corner speed of the line's curvature under ``profile_factor`` of the believed peak friction of
+  the weaker axle, and of the steering rate for the line's curvature change, braked back at
+  ``profile_factor`` of full braking; it tightens when the MHE's ``eta`` drops) and within
+  ``tube`` of the line (the envelope is the line's), each with its slack and an exact (linear)
+  penalty larger than ``T_h`` times the largest ``q_v`` of ``Q``. At every stage, because with
+  a terminal row alone the plan keeps its speed and its place and moves only in its last
+  stages, which it never reaches (before a hairpin it scrubbed speed by steering, cheaper in its
+  cost than braking, and ended on the inside). The end state's edge rows are repeated for its
   position extrapolated ``terminal_lookahead`` seconds along the lateral velocity, so that no
-  plan ends heading into an edge. The rows' slacks carry an exact (linear) penalty larger than
-  ``T_h`` times the largest ``q_v`` of ``Q``. Without them the plans brake too late for the
-  hairpins of the paper's track.
+  plan ends heading into an edge.
 * Solvers: IPOPT with MUMPS (reference) and FATROP (fast path) on the same NLP, stage-wise
   ``[x_i, theta_i, ddelta_i, Fa_i/m, v_i, s_i, t_i]`` with the dynamics rows of each stage before
   its path rows and ``x_0`` fixed by equality rows at stage 0, the layout FATROP's manual structure
@@ -189,8 +192,8 @@ class MPCC:
         c, n, lim = self.config, self.config.T_h, self.limits
         lz, uz = np.full(NZ, -np.inf), np.full(NZ, np.inf)
         lz[3], lz[6], uz[6] = c.vx_min, -lim["delta_max"], lim["delta_max"]
-        lw = np.array([-lim["ddelta_max"], -lim["accel_max"], 0.0, 0.0, 0.0, 0.0])
-        uw = np.array([lim["ddelta_max"], lim["accel_max"], c.v_max, np.inf, np.inf, np.inf])
+        lw = np.array([-lim["ddelta_max"], -lim["accel_max"], 0.0, 0.0, 0.0, 0.0, 0.0])
+        uw = np.array([lim["ddelta_max"], lim["accel_max"], c.v_max, np.inf, np.inf, np.inf, np.inf])
         free = np.full(NZ, np.inf)  # x_0 is fixed by equality rows, not by bounds
         lbx = [-free, lw] + [lz, lw] * (n - 1) + [lz, np.zeros(NEND)]
         ubx = [free, uw] + [uz, uw] * (n - 1) + [uz, np.full(NEND, np.inf)]
