@@ -77,3 +77,15 @@ def test_drivability_tells_a_corridor_too_narrow_for_the_hairpin(hard):
     tight = drivability(narrow, PARAMS)  # the 2 m hairpin's outside edge at 4.5 m from its centre
     assert not tight["drivable_at_edge"] and tight["edge"][0] < tight["turning_radius_m"]
     assert abs(tight["edge"][1] - wide["centre"][1]) < 10.0  # found at that hairpin
+
+
+def test_a_scenarios_mu_is_the_friction_mpcc_plans_with(kart):
+    import dataclasses
+
+    from admpcc.controllers import make_controller
+    from admpcc.scenarios import load_scenario
+
+    quick = load_scenario("quick")
+    assert np.array_equal(make_controller("mpcc", kart, quick).eta, eta_from_mu(1.2))
+    wet = dataclasses.replace(quick, controller=dataclasses.replace(quick.controller, mu=0.7))
+    assert np.array_equal(make_controller("mpcc", kart, wet).eta, eta_from_mu(0.7))

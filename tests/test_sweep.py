@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from admpcc import cli
+from admpcc.defaults import SOLVER
 from admpcc.runs import RaceTimeout
 from admpcc.sweep import (
     COLUMNS,
@@ -107,7 +108,8 @@ def test_all_plans_every_listed_track_without_racing(monkeypatch, tmp_path):
     # What each race would drive: the scenario with the track, scale, laps and solver replaced.
     s = scenario_of(plan[1].to_dict())
     assert (s.track, s.scale, s.laps, s.controller.solver, s.half_width) == (names[0], 0.5, 1, "ipopt", 4.0)
-    assert scenario_of(plan_sweep("kart", "mpcc", "quick")[0].to_dict()).controller.solver == "ipopt"
+    # No --solver: the scenario's own, the default one for a built-in scenario.
+    assert scenario_of(plan_sweep("kart", "mpcc", "quick")[0].to_dict()).controller.solver == SOLVER
 
 
 def test_bad_requests_fail_before_any_race(tmp_path, capsys):

@@ -58,9 +58,6 @@ SOLVERS = ("ipopt", "fatrop")
 """The MPCC's NLP solvers: IPOPT with MUMPS (the reference) and FATROP (the fast path)."""
 
 SOLVER = "fatrop"
-"""Solver of an :class:`admpcc.mpcc.MPCC` built without one (the fast path; the Diff-MPCC and
-the benchmarks use it)."""
-
-RACE_SOLVER = "ipopt"
-"""Solver of a race whose scenario names none (every built-in scenario): the reference, until
-FATROP laps every circuit that IPOPT laps."""
+"""Solver of an :class:`admpcc.mpcc.MPCC` built without one and of a race whose scenario names
+none (every built-in scenario): the fast path, which laps every circuit IPOPT laps (issue 24's
+sweeps); IPOPT stays selectable as the reference."""

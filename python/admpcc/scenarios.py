@@ -27,7 +27,7 @@ A custom scenario is a TOML file; every key is optional except ``track``::
     mu = 0.7
 
     [controller]
-    solver = "ipopt"        # or "fatrop" (default: admpcc.defaults.RACE_SOLVER)
+    solver = "ipopt"        # or "fatrop" (default: admpcc.defaults.SOLVER)
     T_h = 20                # MPCC horizon, stages
     q = [2.0, 800.0, 300.0]  # q_c, q_l, q_v (default: admpcc.defaults.Q0)
     model = "models/mine"   # PaIML model folder of diff-mpcc and ad-mpcc (default: the shipped one)
@@ -53,7 +53,7 @@ from pathlib import Path
 from typing import Any
 
 from . import tracks
-from .defaults import DT, MHE_MULTI, MHE_SINGLE, Q0, RACE_SOLVER, SOLVERS, T_H
+from .defaults import DT, MHE_MULTI, MHE_SINGLE, Q0, SOLVER, SOLVERS, T_H
 from .defaults import MU_GT as DEFAULT_MU
 
 #: Peak friction the tyre model is parametrised for (SPEC section 1 uses 0.5 ... 1.3); 2 leaves
@@ -93,7 +93,7 @@ class ControllerSettings:
     the fixed-``eta`` controllers (``mpcc``, ``diff-mpcc``) plan with (``None``: SPEC's
     ``eta_gt``, mu 1.2, the paper's choice)."""
 
-    solver: str = RACE_SOLVER
+    solver: str = SOLVER
     T_h: int = T_H
     q: tuple[float, float, float] = Q0
     mhe: MheSettings = field(default_factory=MheSettings)
