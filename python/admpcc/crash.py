@@ -226,11 +226,9 @@ class _Centreline:
         mu, ca = float(min(eta[0], eta[3])), float(eta[6])
         if not (math.isfinite(mu) and math.isfinite(ca) and mu > 0 and ca > 0):
             return None
-        c = self.config
-        v = viability_envelope(self.ref, self.line, mu, ca, params,
-                               c.ddelta_max or getattr(params, "ddelta_max", 0.4),
-                               c.accel_max or getattr(params, "accel_max", 3.5),
-                               c.profile_factor, c.v_max)
+        c, lim = self.config, self.config.limits(params)
+        v = viability_envelope(self.ref, self.line, mu, ca, params, lim["ddelta_max"],
+                               lim["accel_max"], c.profile_factor, c.v_max)
         return float(self.ref.sample(v, theta))
 
 

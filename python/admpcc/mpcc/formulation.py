@@ -2,7 +2,7 @@
 
 Notation as in :mod:`admpcc.mpcc`. The problem is stage-wise, the layout FATROP needs: variables
 ``[z_0, w_0, z_1, w_1, ..., z_T_h, end]`` with ``z_i = [x_i, theta_i]``,
-``w_i = [ddelta_i, Fa_i / m, v_i, s_i, t_i, u_i]`` (edge, tyre, speed and tube slacks) and ``end`` the slacks of
+``w_i = [ddelta_i, Fa_i / m, v_i, s_i, t_i, u_i, n_i]`` (edge, tyre, speed and tube slacks) and ``end`` the slacks of
 stage ``T_h`` (edge, speed, tyre, tube); each stage's rows are its dynamics (``z_{i+1} - [x_i + g, theta_i + dt v_i]``)
 followed by its path rows; ``x_0`` and ``theta_0`` are fixed by equality rows at stage 0.
 Parameters ``p = [x0, theta0, q, eta, weights, ref_0, ..., ref_T_h]`` with ``ref_i`` the

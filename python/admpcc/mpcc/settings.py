@@ -86,3 +86,10 @@ class MPCCConfig:
     """Solver tolerance on the scaled problem (1e-4 gives the same laps with more iterations)."""
     cost_scale: float = 1e-3
     """Factor on the cost: brings it (about 1e5 per horizon) near unit size for the solvers."""
+
+    def limits(self, params) -> dict:
+        """``delta_max``, ``ddelta_max`` and ``accel_max``: this configuration's where set, else the
+        vehicle parameters', else SPEC §1's."""
+        spec = {"delta_max": 0.4189, "ddelta_max": 0.4, "accel_max": 3.5}
+        return {k: getattr(self, k) if getattr(self, k) is not None else getattr(params, k, v)
+                for k, v in spec.items()}

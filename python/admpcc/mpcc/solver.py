@@ -131,9 +131,7 @@ class MPCC:
         self.path = ref if self.line is None else self.line["path"]
         self._inv_sigma = np.ones(ref.theta.size) if self.line is None else 1.0 / self.line["sigma"]
         self.params = default_params() if params is None else params
-        spec = {"delta_max": 0.4189, "ddelta_max": 0.4, "accel_max": 3.5}
-        self.limits = {k: getattr(config, k) if getattr(config, k) is not None
-                       else getattr(self.params, k, v) for k, v in spec.items()}
+        self.limits = config.limits(self.params)
         self._model = build_model(self.params, config.dt, config.M)
         self._speed_profiles: dict[tuple[float, float], np.ndarray] = {}
         self._stage_starts = np.arange(config.T_h + 1) * (NZ + NW)  # in the packed variables
