@@ -24,9 +24,10 @@ def race_plots(log: RaceLog, out_dir) -> list[Path]:
     """The figures of one race in ``out_dir``: trajectory, speed, eta, q and compute time."""
     out = Path(out_dir)
     runs = [(log.metadata.get("controller", log.path.parent.name), log)]
-    return [trajectory_png(log, out / "trajectory.png"), speed_png(runs, out / "speed.png"),
-            eta_png(runs, out / "eta.png"), q_png(runs, out / "q.png"),
-            compute_png(runs, out / "compute.png")]
+    figures = [trajectory_png(log, out / "trajectory.png"), speed_png(runs, out / "speed.png"),
+               eta_png(runs, out / "eta.png"), q_png(runs, out / "q.png"),
+               compute_png(runs, out / "compute.png")]
+    return figures + ([grip_png(log, out / "grip.png")] if log.grip else [])
 
 
 def _figure(width: float, height: float):
@@ -279,3 +280,37 @@ def labels_png(rows: list[dict], path, title: str = "") -> Path:
     axes[-1].set_xlabel("theta [m]")
     fig.suptitle(title)
     return _save(fig, path)
+
+
+def grip_png(log: RaceLog, path) -> Path:
+    """The friction map over the lap (:mod:`admpcc.grip`) at the end of each logged lap: its
+    cells' means (dots) and the cautious value the controller plans with (line), against the
+    true surface (grey)."""
+    from .grip import GripMap
+
+    fig = _figure(9, 4)
+    ax = fig.add_subplot()
+    maps = [(t, GripMap.from_dict(d)) for t, d in log.grip]
+    s = np.linspace(0.0, maps[-1][1].length, 2000, endpoint=False)
+    if log.track is not None:
+        ax.plot(s, _mu_along(log.track, s), color="0.5", lw=3, alpha=0.6, label="true surface")
+    for k, (t, m) in enumerate(maps):
+        colour = matplotlib_colour(k, len(maps))
+        centres = (np.arange(m.cells) + 0.5) * m.settings.cell_m
+        ax.plot(centres, m.mean, ".", ms=3, color=colour)
+        cautious = m.cautious(s)
+        ax.plot(s, np.where(np.isfinite(cautious), cautious, np.nan), lw=1, color=colour,
+                label=f"after {t:.0f} s ({m.samples} samples)" if k in (0, len(maps) - 1) else None)
+    ax.set_xlabel("theta [m]")
+    ax.set_ylabel("peak friction")
+    ax.set_title(f"{_title(log)}\nfriction map: cell means (dots), cautious value (lines)", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def matplotlib_colour(k: int, n: int):
+    """Colour ``k`` of ``n`` from light to dark blue: the later the map, the darker."""
+    from matplotlib import colormaps
+
+    return colormaps["Blues"](0.35 + 0.65 * (k + 1) / max(n, 1))

@@ -161,6 +161,7 @@ def _drive(scenario: Scenario, controller, sim: Sim, rec: RaceRecorder, desc: st
     total = scenario.laps * sim.track.length
     max_steps = int(np.ceil(total / (2.0 * scenario.dt)))
     bar = _progress_bar(total, desc, progress)
+    grip = getattr(controller, "grip_map", None)
     for _ in range(max_steps):
         action = controller.act(obs)
         mu_true, eta_true = sim.mu, sim.eta
@@ -168,12 +169,16 @@ def _drive(scenario: Scenario, controller, sim: Sim, rec: RaceRecorder, desc: st
         rec.record(info, action, mu_true, eta_true, sim.time, obs)
         if log is not None:
             log.write_step(rec.rows[-1])
+            if grip is not None and info["lap_completed"]:
+                log.write_grip(grip)
         if on_step is not None:
             on_step(rec.rows[-1])
         bar.update(max(0.0, min(info["progress"], total) - bar.n))
         if info["crashed"] or info["laps"] >= scenario.laps:
             break
         obs = Observation(sim.time, info["state"], info["theta"], info["progress"], info["laps"], info["applied"])
+    if log is not None and grip is not None and not (rec.rows and rec.rows[-1]["info"]["lap_completed"]):
+        log.write_grip(grip)  # where the race ended off the line
     bar.close()
 
 

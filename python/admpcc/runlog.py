@@ -3,7 +3,9 @@
 
 Scene channels use Foxglove's well-known protobuf schemas (``/track``, ``/car/body``,
 ``/car/pose``, ``/tf``, ``/mpcc/plan``). The numeric channels (``/state``, ``/input``, ``/eta``,
-``/q``, ``/progress``, ``/timing``, ``/summary``) are JSON with a JSON Schema: Foxglove has no
+``/q``, ``/progress``, ``/timing``, ``/summary``, and ``/grip``: the friction map of a
+controller with one, :meth:`admpcc.grip.GripMap.to_dict`, at each lap's end and the race's) are JSON
+with a JSON Schema: Foxglove has no
 well-known schema for them, and unlike ``google.protobuf.Struct`` a JSON Schema names every field
 with its unit and type, so the Plot panel offers the paths and the file stays readable without a
 descriptor pool. Log time is simulation time in nanoseconds.
@@ -160,7 +162,8 @@ class RaceLogWriter:
             schema = self._mcap.register_schema(cls.DESCRIPTOR.full_name, "protobuf",
                                                 build_file_descriptor_set(cls).SerializeToString())
             self._channels[topic] = self._mcap.register_channel(topic, "protobuf", schema)
-        for topic, (name, schema) in {**STEP_SCHEMAS, "/summary": ("admpcc.Summary", {"type": "object"})}.items():
+        others = {"/summary": ("admpcc.Summary", {"type": "object"}), "/grip": ("admpcc.GripMap", {"type": "object"})}
+        for topic, (name, schema) in {**STEP_SCHEMAS, **others}.items():
             sid = self._mcap.register_schema(name, "jsonschema", json.dumps(schema).encode())
             self._channels[topic] = self._mcap.register_channel(topic, "json", sid)
         self._sequence = dict.fromkeys(self._channels, 0)
@@ -200,6 +203,10 @@ class RaceLogWriter:
         self._steps += 1
         if self._steps % self.flush_every == 0 or self._pending_bytes >= self.chunk_bytes:
             self._flush()
+
+    def write_grip(self, grip_map) -> None:
+        """The friction map (:class:`admpcc.grip.GripMap`) as it is at the last step."""
+        self._write("/grip", grip_map.to_dict(), self._last_ns)
 
     def _flush(self) -> None:
         """Closes the chunk and passes it to the OS: a SIGKILL after this cannot lose it."""
@@ -296,6 +303,7 @@ class RaceLog:
     steps: dict[str, np.ndarray]
     track: TrackGeometry | None = None
     summary: dict | None = None
+    grip: list = field(default_factory=list)  # the /grip messages, (time s, map dict), in order
 
     @property
     def n_steps(self) -> int:
@@ -329,6 +337,7 @@ def read_log(path) -> RaceLog:
     data, complete = _complete_records(raw)
     schemas, channels, metadata, counts, per_step, times = {}, {}, {}, {}, {}, []
     track = summary = None
+    grip = []
     try:
         for record in StreamReader(BytesIO(data)).records:
             if isinstance(record, Schema):
@@ -346,6 +355,8 @@ def read_log(path) -> RaceLog:
                     per_step.setdefault(topic, {})[record.log_time] = json.loads(record.data)
                 elif topic == "/summary":
                     summary = json.loads(record.data)
+                elif topic == "/grip":
+                    grip.append((record.log_time / 1e9, json.loads(record.data)))
                 elif topic == "/track":
                     decode = DecoderFactory().decoder_for(channel.message_encoding, schemas[channel.schema_id])
                     track = _track_geometry(decode(record.data))
@@ -363,7 +374,7 @@ def read_log(path) -> RaceLog:
     names_of = {c.topic: schemas[c.schema_id].name if c.schema_id else "" for c in channels.values()}
     return RaceLog(path=path, complete=complete, metadata=metadata, schemas={t: names_of[t] for t in counts},
                    counts=counts, start_ns=min(times, default=None), end_ns=max(times, default=None),
-                   steps=steps, track=track, summary=summary)
+                   steps=steps, track=track, summary=summary, grip=grip)
 
 
 def format_info(log: RaceLog) -> str:

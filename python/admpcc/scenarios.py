@@ -3,7 +3,9 @@
 Built in (see :data:`BUILTIN_SCENARIOS`): ``quick`` (one lap of the project's own ``kart`` track
 at mu 1.2; the quick-start default), ``kart-multi`` (the same with the track's default surface
 layout of slippery zones) and the paper's two scenarios
-``single-surface`` and ``multi-surface`` (SPEC section 6, Oschersleben x 0.25).
+``single-surface`` and ``multi-surface`` (SPEC section 6, Oschersleben x 0.25), and
+``multi-surface-10``: the multi-surface zones on each of 10 laps, where a controller that
+remembers the slippery zones can brake for them from lap 2 on (:mod:`admpcc.grip`).
 
 A custom scenario is a TOML file; every key is optional except ``track``::
 
@@ -33,10 +35,13 @@ A custom scenario is a TOML file; every key is optional except ``track``::
     model = "models/mine"   # PaIML model folder of diff-mpcc and ad-mpcc (default: the shipped one)
     q_period = 1            # control steps between two predictions of q
     mu = 0.7                # peak friction mpcc and diff-mpcc plan with (default: eta_gt's 1.2)
+    grip = "map"            # a-mpcc, ad-mpcc: "none" (default) or a friction map (admpcc.grip)
+    grip_margin = 1.0       # the map's cautious value: mean - grip_margin x its standard error
     [controller.mhe]
     T = 10                  # window length, samples
     c = 0.8                 # forgetting factor
     sigma = 1.0             # weight of the prior
+    prior = "paper"         # its centre: "paper" (eta_gt), "identified" or "map" (admpcc.estimation)
 
 A track's surface layout file (``tracks/kart.surface.toml``) has the same ``[surface]`` table;
 its metre zones refer to the unscaled track and are scaled with it.  Unknown keys and bad values
@@ -82,6 +87,7 @@ class MheSettings:
     T: int = MHE_SINGLE["T"]
     c: float = MHE_SINGLE["c"]
     sigma: float = MHE_SINGLE["sigma"]
+    prior: str = "paper"
 
 
 @dataclass(frozen=True)
@@ -91,7 +97,9 @@ class ControllerSettings:
     controllers the PaIML ``model`` folder (``None``: the shipped one) and ``q_period``, the
     control steps between two predictions of ``q``; ``mu``, the peak friction whose ``eta(mu)``
     the fixed-``eta`` controllers (``mpcc``, ``diff-mpcc``) plan with (``None``: SPEC's
-    ``eta_gt``, mu 1.2, the paper's choice)."""
+    ``eta_gt``, mu 1.2, the paper's choice); ``grip`` and ``grip_margin``, the adaptive
+    controllers' friction map (:data:`admpcc.controllers.ampcc.GRIPS`,
+    :attr:`admpcc.grip.GripSettings.margin`)."""
 
     solver: str = SOLVER
     T_h: int = T_H
@@ -100,6 +108,8 @@ class ControllerSettings:
     model: str | None = None
     q_period: int = 1
     mu: float | None = None
+    grip: str = "none"
+    grip_margin: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -244,7 +254,8 @@ def parse_surface(
 
 
 def _parse_controller(data: Any, where: str, base_dir: Path | None = None) -> ControllerSettings:
-    table = _table(where, "controller", data, {"solver", "T_h", "q", "mhe", "model", "q_period", "mu"})
+    table = _table(where, "controller", data, {"solver", "T_h", "q", "mhe", "model", "q_period", "mu",
+                                                "grip", "grip_margin"})
     default = ControllerSettings()
     solver = table.get("solver", default.solver)
     if solver not in SOLVERS:
@@ -254,7 +265,13 @@ def _parse_controller(data: Any, where: str, base_dir: Path | None = None) -> Co
     if not isinstance(q, list) or len(q) != 3:
         message = f"must be a list of 3 numbers [q_c, q_l, q_v], got {q!r}"
         raise _fail(where, "controller.q", message)
-    mhe = _table(where, "controller.mhe", table.get("mhe", {}), {"T", "c", "sigma"})
+    mhe = _table(where, "controller.mhe", table.get("mhe", {}), {"T", "c", "sigma", "prior"})
+    for key, value, allowed in (("grip", table.get("grip", default.grip), ("none", "map")),
+                                ("mhe.prior", mhe.get("prior", default.mhe.prior), ("paper", "identified", "map"))):
+        if value not in allowed:
+            raise _fail(where, f"controller.{key}", f"must be one of {', '.join(allowed)}, got {value!r}")
+    if mhe.get("prior") == "map" and table.get("grip") != "map":
+        raise _fail(where, "controller.mhe.prior", "'map' needs controller.grip = \"map\"")
     model = table.get("model")
     if model is not None and (not isinstance(model, str) or not model.strip()):
         raise _fail(where, "controller.model", f"must be a model folder, got {model!r}")
@@ -263,6 +280,9 @@ def _parse_controller(data: Any, where: str, base_dir: Path | None = None) -> Co
     mu = table.get("mu")
     return ControllerSettings(
         mu=None if mu is None else _mu(where, "controller.mu", mu),
+        grip=table.get("grip", default.grip),
+        grip_margin=_number(where, "controller.grip_margin", table.get("grip_margin", default.grip_margin),
+                            0.0, math.inf, lo_open=False),
         model=model,
         q_period=_positive_int(where, "controller.q_period", table.get("q_period", 1)),
         solver=solver,
@@ -276,6 +296,7 @@ def _parse_controller(data: Any, where: str, base_dir: Path | None = None) -> Co
                 where, "controller.mhe.sigma", mhe.get("sigma", default.mhe.sigma),
                 0.0, math.inf, lo_open=False,
             ),
+            prior=mhe.get("prior", default.mhe.prior),
         ),
     )
 
@@ -393,6 +414,11 @@ BUILTIN_SCENARIOS: dict[str, dict] = {
         },
         **_MHE_MULTI,
     },
+}
+BUILTIN_SCENARIOS["multi-surface-10"] = {
+    **BUILTIN_SCENARIOS["multi-surface"],
+    "description": "The paper's multi-surface zones on every lap of 10 (grip memory, admpcc.grip)",
+    "laps": 10,
 }
 
 

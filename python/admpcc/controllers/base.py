@@ -91,14 +91,17 @@ class MPCCLoop:
     def reset(self, obs: Observation) -> None:
         self.mpcc.reset(obs.state, obs.theta)
 
-    def solve(self, obs: Observation, eta, q, started: float, timings_ms: dict, counts=None) -> Action:
-        """The MPCC at ``obs`` with ``eta`` and ``q``, as the step's :class:`Action`;
-        ``started`` is when the step began (``time.perf_counter``), ``timings_ms`` its parts so far."""
+    def solve(self, obs: Observation, eta, q, started: float, timings_ms: dict, counts=None,
+              eta_here=None) -> Action:
+        """The MPCC at ``obs`` with ``eta`` (as :meth:`admpcc.mpcc.MPCC.solve` takes it) and ``q``,
+        as the step's :class:`Action`; ``started`` is when the step began (``time.perf_counter``),
+        ``timings_ms`` its parts so far, ``eta_here`` the ``eta`` at the car that the action
+        reports (default: ``eta`` itself)."""
         t0 = time.perf_counter()
         res = self.mpcc.solve(obs.state, obs.theta, q, eta)
         t1 = time.perf_counter()
         timings = {**timings_ms, "mpcc": 1e3 * (t1 - t0), "total": 1e3 * (t1 - started)}
-        return Action(u=res.u0, eta=np.asarray(eta, dtype=float), q=np.asarray(q, dtype=float),
+        return Action(u=res.u0, eta=np.asarray(eta if eta_here is None else eta_here, dtype=float), q=np.asarray(q, dtype=float),
                       plan_xy=res.x_pred[:, :2], ref_xy=res.ref_xy, solver_ok=res.success, status=res.status,
                       timings_ms=timings, counts=counts or {})
 

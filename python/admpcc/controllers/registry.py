@@ -21,7 +21,10 @@ def make_controller(name: str, track, scenario, params: VehicleParams | None = N
     settings = {"solver": c.solver, "T_h": c.T_h, "dt": scenario.dt, "q": c.q, "params": params,
                 "half_width": scenario.half_width}
     if name in ("a-mpcc", "ad-mpcc"):
-        settings.update(mhe_T=c.mhe.T, mhe_c=c.mhe.c, mhe_sigma=c.mhe.sigma)
+        from ..grip import GripSettings
+
+        settings.update(mhe_T=c.mhe.T, mhe_c=c.mhe.c, mhe_sigma=c.mhe.sigma, mhe_prior=c.mhe.prior,
+                        grip=c.grip, grip_settings=GripSettings(margin=c.grip_margin))
     if name in ("diff-mpcc", "ad-mpcc"):
         settings.update(model=c.model, q_period=c.q_period)
     if name in ("mpcc", "diff-mpcc") and c.mu is not None:

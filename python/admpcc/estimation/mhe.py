@@ -51,6 +51,13 @@ Choices (all documented here once):
   iteration is ONE batched ``step_jacobians`` call over the window, which yields the residuals
   of the trial point (accepted only if the cost falls) and the Jacobians for the next step. The
   iteration budget ``iters`` bounds the update time.
+* Prior centre (``prior``): ``"paper"`` centres the prior at ``eta_gt`` always (eq. 4). Then the
+  estimate falls back to the dry road's as soon as the tyres leave their peak, also on a wet
+  patch. ``"identified"`` centres it at the last estimate made where a tyre worked at
+  ``identified_utilisation`` or more of the estimate's peak (the usual MHE arrival cost: what
+  the data last showed, not what the road was assumed to be); ``"map"`` the same, moved by the
+  controller (:meth:`MHE.recentre`) to a friction map's value where the car is
+  (:mod:`admpcc.grip`). ``reset`` returns the centre to ``eta_gt``.
 * Samples with ``vx < v_min`` (2 m/s, the model's validity limit of SPEC §1) or non-finite values
   are left out (their ``tau`` slots stay empty); with no usable sample the estimate stays where
   it was (the prior at the start).
@@ -70,12 +77,20 @@ import numpy as np
 
 from .. import _sim
 from ..defaults import DT, ETA_GT, M_MPCC, MHE_SINGLE
-from ..model import NETA, VehicleParams, effective_peak_friction
+from ..model import NETA, VehicleParams, effective_peak_friction, tyre_friction
 
 D_BOUNDS = (0.4, 1.5)
 CA_BOUNDS_REL = (0.5, 1.5)
 # Indices into eta = [Dr, Cr, Br, Df, Cf, Bf, Ca].
 _D, _C, _B, _CA = (0, 3), (1, 4), (2, 5), 6
+PRIORS = ("paper", "identified", "map")
+"""Where the prior is centred (module docstring)."""
+
+
+def utilisation(x, eta, params: VehicleParams | None = None) -> float:
+    """The larger share of its peak friction ``D`` (of ``eta``) that either axle uses at ``x``."""
+    mu_f, mu_r = tyre_friction(x, eta, params)
+    return max(abs(mu_f) / eta[3], abs(mu_r) / eta[0])
 
 
 class MHE:
@@ -84,10 +99,14 @@ class MHE:
     def __init__(self, T: int = MHE_SINGLE["T"], c: float = MHE_SINGLE["c"],
                  sigma: float = MHE_SINGLE["sigma"], eta_gt=ETA_GT, params: VehicleParams | None = None,
                  dt: float = DT, substeps: int = M_MPCC,
-                 iters: int = 3, accel_scale: float = 0.05 * 9.81, v_min: float = 2.0):
+                 iters: int = 3, accel_scale: float = 0.05 * 9.81, v_min: float = 2.0,
+                 prior: str = "paper", identified_utilisation: float = 0.8):
         if T < 2 or not 0.0 < c <= 1.0 or sigma < 0.0 or iters < 1:
             raise ValueError(f"need T >= 2, 0 < c <= 1, sigma >= 0, iters >= 1; "
                              f"got {T}, {c}, {sigma}, {iters}")
+        if prior not in PRIORS:
+            raise ValueError(f"unknown MHE prior {prior!r}; choose one of {', '.join(PRIORS)}")
+        self.prior, self.identified_utilisation = prior, float(identified_utilisation)
         self.params = params or VehicleParams()
         self.T, self.c, self.sigma, self.iters = int(T), float(c), float(sigma), int(iters)
         self.dt, self.substeps, self.v_min = float(dt), int(substeps), float(v_min)
@@ -143,8 +162,20 @@ class MHE:
         self._window: deque = deque(maxlen=self.T - 1)  # (i, x_i, u_i, x_{i+1})
         self._k = -1  # index of the newest measured state
         self._p = self.p_gt.copy()
+        self._centre = self.eta_gt.copy()  # the prior's centre
         self._lam = 1e-3
         self.last_iterations = 0
+
+    def recentre(self, eta) -> None:
+        """Centre the prior at ``eta`` (a full ``eta``; reduced to ``p`` and mapped back, so it
+        stays in Gamma); with ``prior == "paper"`` the centre stays ``eta_gt``."""
+        if self.prior != "paper" and np.all(np.isfinite(eta)):
+            self._centre = self.eta_of(np.clip(self.reduce(eta), self.lo, self.hi))
+
+    @property
+    def prior_centre(self) -> np.ndarray:
+        """Where the prior is centred now, a full ``eta``."""
+        return self._centre.copy()
 
     @property
     def eta(self) -> np.ndarray:
@@ -181,6 +212,8 @@ class MHE:
             self._window.popleft()
         if self._window:
             self._solve()
+            if self.prior != "paper" and utilisation(x, self.eta, self.params) >= self.identified_utilisation:
+                self._centre = self.eta
         return self.eta
 
     # -- the optimisation ---------------------------------------------------------------------
@@ -200,7 +233,7 @@ class MHE:
         j_data = np.einsum("nse,ep->nsp", np.where(ok[:, None, None], dg_deta, 0.0), self._deta_dp(eta))
         j_data *= -sw[:, :, None] / self.state_scale[None, :, None]
         ps = math.sqrt(self.sigma / 2.0)
-        r_prior = ps * (eta - self.eta_gt) / self.eta_gt
+        r_prior = ps * (eta - self._centre) / self.eta_gt
         j_prior = ps * self._deta_dp(eta) / self.eta_gt[:, None]
         r = np.concatenate([r_data.ravel(), r_prior])
         j = np.concatenate([j_data.reshape(-1, 3), j_prior])

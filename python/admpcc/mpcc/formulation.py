@@ -5,8 +5,10 @@ Notation as in :mod:`admpcc.mpcc`. The problem is stage-wise, the layout FATROP 
 ``w_i = [ddelta_i, Fa_i / m, v_i, s_i, t_i, u_i, n_i]`` (edge, tyre, speed and tube slacks) and ``end`` the slacks of
 stage ``T_h`` (edge, speed, tyre, tube); each stage's rows are its dynamics (``z_{i+1} - [x_i + g, theta_i + dt v_i]``)
 followed by its path rows; ``x_0`` and ``theta_0`` are fixed by equality rows at stage 0.
-Parameters ``p = [x0, theta0, q, eta, weights, ref_0, ..., ref_T_h]`` with ``ref_i`` the
-stage's linearised reference (``NREF`` values, see :meth:`admpcc.mpcc.MPCC.parameters`).
+Parameters ``p = [x0, theta0, q, weights, eta_0, ..., eta_T_h, ref_0, ..., ref_T_h]`` with
+``eta_i`` the road parameters stage ``i`` is planned with (one ``eta`` for the whole horizon is
+``T_h + 1`` equal copies) and ``ref_i`` the stage's linearised reference (``NREF`` values, see
+:meth:`admpcc.mpcc.MPCC.parameters`).
 
 Every stage is one CasADi SX Function of its own variables (three kinds: first, middle, last), and
 the NLP calls them. The compiled solvers evaluate the Jacobian of the rows and the Hessian of the
@@ -128,10 +130,10 @@ class StageNLP:
         self.w = [ca.MX.sym(f"w{i}", NW if i < n else NEND) for i in range(n + 1)]
         self.x = ca.vertcat(*[ca.vertcat(self.z[i], self.w[i]) for i in range(n + 1)])
         x0p, th0p, qp = ca.MX.sym("x0", NX), ca.MX.sym("theta0"), ca.MX.sym("q", 3)
-        self.eta, wp = ca.MX.sym("eta", NETA), ca.MX.sym("weights", 8)
+        self.eta, wp = ca.MX.sym("eta", NETA, n + 1), ca.MX.sym("weights", 8)
         self.ref = ca.MX.sym("ref", NREF, n + 1)
         self.pc = ca.vertcat(x0p, th0p, qp, wp)
-        self.p = ca.vertcat(x0p, th0p, qp, self.eta, wp, ca.vec(self.ref))
+        self.p = ca.vertcat(self.pc, ca.vec(self.eta), ca.vec(self.ref))
         stages = list(enumerate(self.kinds))
         self.f = config.cost_scale * sum(self._cost[k](*self.args(i)) for i, k in stages)
         self.g = ca.vertcat(*[self.rows[k](*self.args(i)) for i, k in stages])
@@ -144,7 +146,7 @@ class StageNLP:
         """``(z_i, w_i, z_{i+1}, shared parameters, eta, ref_i)`` of stage ``i`` in ``x`` and ``p``
         (``z_{i+1}`` is zero for the last stage)."""
         z_next = self.z[i + 1] if i < self.config.T_h else ca.MX.zeros(NZ)
-        return self.z[i], self.w[i], z_next, self.pc, self.eta, self.ref[:, i]
+        return self.z[i], self.w[i], z_next, self.pc, self.eta[:, i], self.ref[:, i]
 
     def derivative_functions(self, like: dict) -> dict:
         """``nlp_jac_g`` and ``nlp_hess_l`` from the stage derivatives, with the names and I/O

@@ -83,12 +83,12 @@ import casadi as ca
 import numpy as np
 
 from ..defaults import ETA_GT
-from ..model import NU, NX, ReferencePath
+from ..model import NETA, NU, NX, ReferencePath
 from ..model.line import driving_line, viability_envelope
 from ..model.twin import build_model, default_params
 from . import lanes
 from .codegen import compiled_library
-from .formulation import NEND, NREF, NW, NZ, StageNLP
+from .formulation import NEND, NPC, NREF, NW, NZ, StageNLP
 from .settings import MPCCConfig
 
 
@@ -197,26 +197,38 @@ class MPCC:
         ubx = [free, uw] + [uz, uw] * (n - 1) + [uz, np.full(NEND, np.inf)]
         return np.concatenate(lbx), np.concatenate(ubx)
 
-    def speed_envelope(self, eta: np.ndarray) -> np.ndarray:
+    def speed_envelope(self, eta) -> np.ndarray:
         """The viability envelope (m/s, on ``ref``'s grid) under the believed ``eta``: the
         envelope of :mod:`admpcc.model.line` on the driving line (the centre line when
         ``config.line`` is off: no steering-rate term), with ``profile_factor`` of the peak
         friction of the weaker axle, of full braking (scaled by the drive gain ``Ca``) and of
-        the steering rate; all NaN when ``eta`` is not finite."""
-        c = self.config
+        the steering rate; all NaN when ``eta`` is not finite. ``eta``: one (7,) for the whole
+        lap, or one per grid point (``(ref.theta.size, 7)``, the friction where each corner and
+        each braking zone is; braking then at the lap's lowest ``Ca``)."""
+        eta = np.asarray(eta, dtype=float)
+        if eta.ndim == 2:
+            mu = np.round(np.minimum(eta[:, 0], eta[:, 3]), 3)
+            gain = round(float(np.min(eta[:, 6])), 3)
+            if not (np.all(np.isfinite(mu)) and np.isfinite(gain)):
+                return np.full(self.ref.theta.size, np.nan)
+            return self._envelope(mu, gain)
         key = (round(float(min(eta[0], eta[3])), 3), round(float(eta[6]), 3))
         if not all(np.isfinite(key)):
             return np.full(self.ref.theta.size, np.nan)
         if key not in self._speed_profiles:
-            self._speed_profiles[key] = viability_envelope(
-                self.ref, self.line, *key, self.params, self.limits["ddelta_max"],
-                self.limits["accel_max"], c.profile_factor, c.v_max)
+            self._speed_profiles[key] = self._envelope(*key)
         return self._speed_profiles[key]
 
-    def _speed_limits(self, theta: np.ndarray, eta: np.ndarray) -> np.ndarray:
+    def _envelope(self, mu, gain: float) -> np.ndarray:
+        c = self.config
+        return viability_envelope(self.ref, self.line, mu, gain, self.params, self.limits["ddelta_max"],
+                                  self.limits["accel_max"], c.profile_factor, c.v_max)
+
+    def _speed_limits(self, theta: np.ndarray, eta) -> np.ndarray:
         if not self.config.speed_rows:
             return np.full(theta.shape, self.config.v_max)
-        return self.ref.sample(self.speed_envelope(eta), theta)
+        envelope = self.speed_envelope(eta(self.ref.theta) if callable(eta) else eta)
+        return self.ref.sample(envelope, theta)
 
     # -- warm start ---------------------------------------------------------------------------
     def reset(self, x0, theta0: float) -> None:
@@ -254,7 +266,7 @@ class MPCC:
         (``None`` unless compiled); ``layout``: indices into ``x`` of the
         first input ``(ddelta, Fa / m)`` (``x_u0``), the first progress rate (``x_v0``), every
         stage's progress (``x_theta``) and the stage-0 state (``x_state0``), and into ``p`` of
-        ``x0``, ``theta0``, ``q`` and ``eta`` (``p_x0`` ...); ``stages``: the stage structure
+        ``x0``, ``theta0``, ``q`` and every stage's ``eta`` (``p_x0`` ...); ``stages``: the stage structure
         (the first variable of each stage and the end, the stage state's size ``NZ``, the rows
         of ``g`` of each stage's dynamics, component by component, of the stage-0 rows
         that fix ``x_0, theta_0``, and the first row of each stage and the end).
@@ -264,7 +276,7 @@ class MPCC:
         layout = {"x_u0": np.array([NZ, NZ + 1]), "x_v0": NZ + 2,
                   "x_theta": self._stage_starts + NX, "x_state0": np.arange(NX),
                   "p_x0": np.arange(NX), "p_theta0": NX, "p_q": np.arange(NX + 1, NX + 4),
-                  "p_eta": np.arange(NX + 4, NX + 11),
+                  "p_eta": NPC + np.arange(NETA * (n + 1)),
                   "stages": {"offsets": np.append(self._stage_starts, n * k + NZ + NEND), "nx": NZ,
                              "dynamics": (rows[:n, None] + np.arange(NZ)).ravel(),
                              "initial": rows[0] + NZ + np.arange(NZ), "rows": rows}}
@@ -285,7 +297,8 @@ class MPCC:
 
     def parameters(self, x0, theta0: float, q, eta, guess: np.ndarray) -> np.ndarray:
         """The parameter vector ``p`` that ``solve`` uses for ``x0, theta0, q, eta`` and the warm
-        start ``guess`` (packed NLP variables, its progress taken relative to its stage 0)."""
+        start ``guess`` (packed NLP variables, its progress taken relative to its stage 0);
+        ``eta`` as for :meth:`solve`."""
         guess = np.asarray(guess, dtype=float)
         stage = self._stage_starts  # first variable of each stage state (X, Y, ..., theta)
         thbar = guess[stage + NX] + (theta0 - guess[NX])
@@ -296,16 +309,23 @@ class MPCC:
         xc, yc, cphi, sphi, wl, wr = self.path.evaluate(thbar)
         ref = np.column_stack([xc, yc, cphi, sphi, thbar, wl, wr,
                                self.ref.sample(self._inv_sigma, thbar), self._speed_limits(thbar, eta)])
+        stages = (np.asarray(eta(np.mod(thbar, self.ref.length)), dtype=float) if callable(eta)
+                  else np.broadcast_to(np.asarray(eta, dtype=float), (thbar.size, NETA)))
         return np.concatenate([np.asarray(x0, dtype=float), [theta0], np.asarray(q, dtype=float),
-                               np.asarray(eta, dtype=float), self._weights, ref.ravel()])
+                               self._weights, stages.ravel(), ref.ravel()])
 
     # -- solve --------------------------------------------------------------------------------
     def solve(self, x0, theta0: float, q=None, eta=None) -> MPCCResult:
-        """Plan from state ``x0`` at progress ``theta0``; ``q`` and ``eta`` default to SPEC's."""
+        """Plan from state ``x0`` at progress ``theta0``; ``q`` and ``eta`` default to SPEC's.
+
+        ``eta``: one (7,) for every stage, or a function of ``theta`` (an array of centre-line
+        positions in ``[0, length)``) giving one ``eta`` per position (``(n, 7)``): each stage is
+        then planned with the ``eta`` where it is, and the viability envelope with the ``eta``
+        of every point of the lap (a friction map, :mod:`admpcc.grip`)."""
         t_start = time.perf_counter()
         c, m = self.config, self.params.m
         q = np.asarray(c.q if q is None else q, dtype=float)
-        eta = ETA_GT if eta is None else np.asarray(eta, dtype=float)
+        eta = ETA_GT if eta is None else eta if callable(eta) else np.asarray(eta, dtype=float)
         # Below vx_min the model is not valid (with M_MPCC sub-steps RK4 turns unstable under
         # 1.35 m/s, see admpcc.model.twin): plan as if the car were at vx_min, which drives it back up.
         x0 = np.array(x0, dtype=float)
