@@ -3,7 +3,7 @@
 A race is a spec (a dict): ``key`` (its folder ``OUT/runs/KEY``), ``scenario`` (a built-in name
 or a TOML path), ``controller``, ``solver``, and where given ``track``, ``scale``, ``laps``,
 ``zones`` ((start_m, end_m, mu) replacing the scenario's), ``model`` (the learned controllers'
-PaIML model folder); ``log`` writes ``run.mcap`` and ``plots`` the race's figures beside it. The
+PaIML model folder), ``grip`` (the adaptive controllers' friction map setting); ``log`` writes ``run.mcap`` and ``plots`` the race's figures beside it. The
 summary is written last and atomically, so a race whose ``summary.json`` exists is finished and
 is not run again: an interrupted ``admpcc reproduce`` or ``admpcc sweep`` continues where it
 stopped. :mod:`admpcc.reproduce` and :mod:`admpcc.sweep` plan the races.
@@ -39,7 +39,7 @@ def scenario_of(spec: dict):
     from .scenarios import SurfaceZone, load_scenario
 
     s = load_scenario(spec["scenario"])
-    controller = {"solver": spec["solver"], **({"model": spec["model"]} if spec.get("model") else {})}
+    controller = {"solver": spec["solver"], **{k: spec[k] for k in ("model", "grip") if spec.get(k)}}
     changes = {"controller": dataclasses.replace(s.controller, **controller)}
     for key in ("track", "scale", "laps"):
         if spec.get(key) is not None:

@@ -18,6 +18,10 @@ def add_parser(sub) -> None:
     p.add_argument("--laps", type=int, help="laps per race (default: the scenario's)")
     p.add_argument("--solver", choices=["fatrop", "ipopt", "both"], help="MPCC solver (default: the scenario's)")
     p.add_argument("--model", help="PaIML model folder of diff-mpcc and ad-mpcc (default: the shipped one)")
+    p.add_argument("--zones-seed", type=int,
+                   help="replace the scenario's surface zones by a seeded layout per track (1-3 zones, "
+                        "admpcc.reproduce's robustness layouts; track k gets seed ZONES_SEED + k)")
+    p.add_argument("--grip", choices=["none", "map"], help="a-mpcc/ad-mpcc friction map (default: the scenario's)")
     p.add_argument("--executor", default="dask", help="dask (default: a local cluster) or serial")
     p.add_argument("--workers", type=int, help="local Dask workers (default: one per core)")
     p.add_argument("--scheduler", help="address of a running Dask scheduler")
@@ -35,7 +39,8 @@ def main(args) -> int:
     solvers = ("fatrop", "ipopt") if args.solver == "both" else (args.solver,)
     try:
         result = sweep(args.tracks, args.controller, args.scenario, solvers, args.scale, args.laps, args.model,
-                       args.out, args.executor, args.workers, args.scheduler, args.slurm, progress=not args.quiet)
+                       args.out, args.executor, args.workers, args.scheduler, args.slurm, progress=not args.quiet,
+                       zones_seed=args.zones_seed, grip=args.grip)
     except (ExecutorError, LookupError, ValueError, OSError) as e:
         print(f"admpcc sweep: {e}", file=sys.stderr)
         return 2

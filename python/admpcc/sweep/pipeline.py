@@ -54,12 +54,14 @@ def _montage(plan: list[SweepSpec], results: dict, out: Path, title: str) -> Pat
 def sweep(tracks, controller: str = "mpcc", scenario: str = "single-surface", solvers=(None,),
           scale: float | None = None, laps: int | None = None, model: str | None = None,
           out="runs/sweep", executor: str = "dask", workers: int | None = None, scheduler: str | None = None,
-          slurm=None, progress: bool = True) -> SweepResult:
+          slurm=None, progress: bool = True, zones_seed: int | None = None,
+          grip: str | None = None) -> SweepResult:
     """The same race on each of ``tracks`` (names, CSV paths or ``"all"``) with each solver of
     ``solvers`` (``None``: the scenario's); ``scale`` and ``laps`` default to the scenario's.
-    The executor arguments are :func:`admpcc.executors.make_executor`'s."""
+    ``zones_seed`` and ``grip`` as for :func:`~.plan.plan_sweep`. The executor arguments are
+    :func:`admpcc.executors.make_executor`'s."""
     out = Path(out)
-    plan = plan_sweep(tracks, controller, scenario, solvers, scale, laps, model)
+    plan = plan_sweep(tracks, controller, scenario, solvers, scale, laps, model, zones_seed=zones_seed, grip=grip)
     out.mkdir(parents=True, exist_ok=True)
     results = run_sweep(plan, out, executor, workers, scheduler, slurm, progress)
     rows = table.table_rows(plan, results)

@@ -25,7 +25,9 @@ class SweepSpec:
     ``track_path`` the file it resolved to; ``scenario`` a built-in name or an absolute TOML path;
     ``scale`` and ``laps`` replace the scenario's where not None; ``model`` is the PaIML model
     folder of the learned controllers (None: the scenario's, else the shipped one); ``log``
-    writes ``run.mcap`` (the montage is drawn from it).
+    writes ``run.mcap`` (the montage is drawn from it); ``zones`` ((start_m, end_m, mu)) replace
+    the scenario's surface zones where not None; ``grip`` the adaptive controllers' friction
+    map setting where not None (:data:`admpcc.controllers.ampcc.GRIPS`).
     """
 
     key: str
@@ -38,6 +40,8 @@ class SweepSpec:
     laps: int | None = None
     model: str | None = None
     log: bool = True
+    zones: tuple | None = None
+    grip: str | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -76,10 +80,14 @@ def _key_part(text: str) -> str:
 
 
 def plan_sweep(tracks, controller: str, scenario: str, solvers=(None,), scale: float | None = None,
-               laps: int | None = None, model: str | None = None, log: bool = True) -> list[SweepSpec]:
+               laps: int | None = None, model: str | None = None, log: bool = True,
+               zones_seed: int | None = None, grip: str | None = None) -> list[SweepSpec]:
     """The races of a sweep: every track of ``tracks`` (:func:`resolve_tracks`) with each of
-    ``solvers`` (``None``: the scenario's own). Raises ValueError for a bad scale, lap count,
-    solver or controller, and for two tracks whose keys would collide."""
+    ``solvers`` (``None``: the scenario's own). With ``zones_seed`` the k-th track's surface is
+    the seeded layout of :func:`admpcc.reproduce.plan.zone_layout` (``default_rng(zones_seed +
+    k)``, on its lap at the sweep's scale) instead of the scenario's zones. Raises ValueError for
+    a bad scale, lap count, solver, controller or grip, and for two tracks whose keys would
+    collide."""
     from ..controllers.registry import CONTROLLERS
     from ..scenarios import BUILTIN_SCENARIOS, load_scenario
 
@@ -92,17 +100,33 @@ def plan_sweep(tracks, controller: str, scenario: str, solvers=(None,), scale: f
     base = load_scenario(scenario)
     if scenario not in BUILTIN_SCENARIOS:  # a file: found the same from any worker's folder
         scenario = str(Path(scenario).expanduser().resolve())
+    from ..controllers.ampcc import GRIPS
+
+    if grip is not None and grip not in GRIPS:
+        raise ValueError(f"unknown grip {grip!r}; choose one of {', '.join(GRIPS)}")
     solvers = [s or base.controller.solver for s in solvers]
     for s in solvers:
         if s not in SOLVERS:
             raise ValueError(f"unknown solver {s!r}; choose one of {', '.join(SOLVERS)}")
     plan, seen = [], {}
-    for name, path in resolve_tracks(tracks):
+    for k, (name, path) in enumerate(resolve_tracks(tracks)):
         part = _key_part(name)
         if part in seen:
             raise ValueError(f"tracks {seen[part]!r} and {name!r} would share the folder name {part!r}")
         seen[part] = name
+        zones = None if zones_seed is None else _layout(path, base.scale if scale is None else scale, zones_seed + k)
         for solver in dict.fromkeys(solvers):
             plan.append(SweepSpec(f"{part}-{solver}", name, str(path), controller, scenario, solver,
-                                  scale, laps, model, log))
+                                  scale, laps, model, log, zones, grip))
     return plan
+
+
+def _layout(path: Path, scale: float, seed: int) -> tuple:
+    """The seeded zone layout (lists, as JSON keeps them) on the lap of ``path`` at ``scale``."""
+    import numpy as np
+
+    from .._sim import Track
+    from ..reproduce.plan import zone_layout
+
+    length = Track.from_csv(str(path), scale=scale).length
+    return tuple(list(z) for z in zone_layout(length, np.random.default_rng(seed)))
