@@ -320,3 +320,21 @@ def test_completes_a_lap_of_oschersleben_quarter_scale():
     loop = closed_loop(MPCC(ref), ref, 0.0, 10.0, int(100 / 0.05), laps_to_go=1)
     assert not loop["crashed"] and loop["laps"] == 1
     assert loop["results"][-1].failures <= 2
+
+
+def test_eta_per_stage_equal_gives_the_same_plan_and_wet_stages_ahead_slow_it(stadium, fatrop):
+    x0, y0, phi0 = stadium.pose(130.0)  # on the straight, 20 m before the half circle
+    x = [x0, y0, phi0, 18.0, 0, 0, 0]
+    wet = eta_from_mu(0.5)
+    plans = []
+    for eta in (ETA, lambda theta: np.tile(ETA, (np.size(theta), 1)),
+                lambda theta: np.where((np.asarray(theta) > 138.0)[:, None], wet, ETA)):
+        fatrop.reset(x, 130.0)
+        for _ in range(3):
+            res = fatrop.solve(x, 130.0, eta=eta)
+        assert res.success
+        plans.append(res)
+    assert np.allclose(plans[0].x_pred, plans[1].x_pred, rtol=0, atol=1e-9)
+    assert np.allclose(plans[0].u0, plans[1].u0, rtol=0, atol=1e-9)
+    # the corner ahead is wet: the plan brakes for it (while the dry plan keeps accelerating)
+    assert plans[2].x_pred[-1, 3] < plans[0].x_pred[-1, 3] - 2.0

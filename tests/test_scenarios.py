@@ -58,7 +58,7 @@ def test_quick_is_a_uniform_lap_of_the_kart_track_and_kart_multi_has_its_layout(
     multi = load_scenario("kart-multi")
     assert multi.track == quick.track and multi.mu == 1.2 and len(multi.zones) == 2
     assert all(z.unit == "m" and z.mu < 1.0 for z in multi.zones)
-    assert set(BUILTIN_SCENARIOS) == {"quick", "kart-multi", "single-surface", "multi-surface"}
+    assert set(BUILTIN_SCENARIOS) == {"quick", "kart-multi", "single-surface", "multi-surface", "multi-surface-10"}
 
 
 def test_scenario_is_frozen():

@@ -89,7 +89,7 @@ def _check_tracks(args, tracks) -> int:
 def _cmd_mhe(args) -> int:
     from .estimation import identification as check
 
-    result = check.check(json=args.json)
+    result = check.check(json=args.json, prior=args.prior)
     print(json.dumps(result, indent=2) if args.json else check.format_check(result))
     return 0 if result["passed"] else 1
 
@@ -145,11 +145,14 @@ def build_parser() -> argparse.ArgumentParser:
     race = sub.add_parser("race", help="closed-loop race of one controller on a scenario")
     race.add_argument("--controller", default="mpcc", choices=["mpcc", "a-mpcc", "diff-mpcc", "ad-mpcc"])
     race.add_argument("--model", help="PaIML model folder of diff-mpcc and ad-mpcc (default: the shipped one)")
-    race.add_argument("--scenario", default="quick", help="built-in name (quick, kart-multi, single-surface, multi-surface) or a TOML file")
+    race.add_argument("--scenario", default="quick", help="built-in name (quick, kart-multi, single-surface, "
+                      "multi-surface, multi-surface-10) or a TOML file")
     race.add_argument("--track", help="track name or CSV path (overrides the scenario's)")
     race.add_argument("--scale", type=float, help="track scale (overrides the scenario's)")
     race.add_argument("--laps", type=int, help="laps to drive (overrides the scenario's)")
     race.add_argument("--solver", choices=["ipopt", "fatrop"], help="MPCC solver (overrides the scenario's)")
+    race.add_argument("--grip", choices=["none", "map"],
+                      help="a-mpcc/ad-mpcc: plan with a friction map learned while driving (overrides the scenario's)")
     race.add_argument("--out", default="runs/latest", help="output folder (summary.json, run.mcap, plots)")
     race.add_argument("--quiet", action="store_true", help="no progress bar")
     race.set_defaults(func=_cmd_race)
@@ -176,6 +179,8 @@ def build_parser() -> argparse.ArgumentParser:
     msub = mhe.add_subparsers(dest="mhe_cmd", required=True)
     check = msub.add_parser("check", help="identification cases of SPEC §4 on the Rust plant")
     check.add_argument("--json", action="store_true", help="print the result as JSON")
+    check.add_argument("--prior", choices=["paper", "identified"], default="paper",
+                       help="the MHE's prior centre: eta_gt (the paper's) or the last identified estimate")
     check.set_defaults(func=_cmd_mhe)
 
     diff = sub.add_parser("diff", help="differentiable MPCC (Algorithm 1) tools")

@@ -39,7 +39,8 @@ def build_scenario(args) -> Scenario:
         if args.laps < 1:
             raise ValueError(f"--laps must be >= 1, got {args.laps}")
         changes["laps"] = args.laps
-    controller = {k: v for k, v in (("solver", args.solver), ("model", getattr(args, "model", None))) if v}
+    controller = {k: v for k, v in (("solver", args.solver), ("model", getattr(args, "model", None)),
+                                    ("grip", getattr(args, "grip", None))) if v}
     if controller:
         changes["controller"] = dataclasses.replace(s.controller, **controller)
     return dataclasses.replace(s, **changes)

@@ -3,7 +3,8 @@
 A race is a spec (a dict): ``key`` (its folder ``OUT/runs/KEY``), ``scenario`` (a built-in name
 or a TOML path), ``controller``, ``solver``, and where given ``track``, ``scale``, ``laps``,
 ``zones`` ((start_m, end_m, mu) replacing the scenario's), ``model`` (the learned controllers'
-PaIML model folder), ``grip`` (the adaptive controllers' friction map setting); ``log`` writes ``run.mcap`` and ``plots`` the race's figures beside it. The
+PaIML model folder), ``grip`` and ``mhe_prior`` (the adaptive controllers' friction map and MHE
+prior centre); ``log`` writes ``run.mcap`` and ``plots`` the race's figures beside it. The
 summary is written last and atomically, so a race whose ``summary.json`` exists is finished and
 is not run again: an interrupted ``admpcc reproduce`` or ``admpcc sweep`` continues where it
 stopped. :mod:`admpcc.reproduce` and :mod:`admpcc.sweep` plan the races.
@@ -40,6 +41,8 @@ def scenario_of(spec: dict):
 
     s = load_scenario(spec["scenario"])
     controller = {"solver": spec["solver"], **{k: spec[k] for k in ("model", "grip") if spec.get(k)}}
+    if spec.get("mhe_prior"):
+        controller["mhe"] = dataclasses.replace(s.controller.mhe, prior=spec["mhe_prior"])
     changes = {"controller": dataclasses.replace(s.controller, **controller)}
     for key in ("track", "scale", "laps"):
         if spec.get(key) is not None:

@@ -75,15 +75,16 @@ def ramp_ay(a_g: float, t_ramp: float = 0.5):
     return lambda t: a_g * 9.81 * min(t / t_ramp, 1.0)
 
 
-def check(json: bool = False) -> dict:
-    """Runs the identification cases of SPEC §4 on the Rust plant; see the module docstring.
+def check(json: bool = False, prior: str = "paper") -> dict:
+    """Runs the identification cases of SPEC §4 on the Rust plant with the MHE's ``prior``
+    centre (:data:`admpcc.estimation.mhe.PRIORS`); see the module docstring.
 
     Returns the headline numbers, ``passed`` and one entry per case. With ``json`` a settle time
     that never came (``inf``) is written as ``None``, so the result is strict JSON.
     """
     cases = []
     for mu in IDENT_MUS:
-        rows = drive(lambda t, mu=mu: mu, ramp_ay(0.9 * mu), MHE(**MHE_SINGLE), t_end=4.0)
+        rows = drive(lambda t, mu=mu: mu, ramp_ay(0.9 * mu), MHE(**MHE_SINGLE, prior=prior), t_end=4.0)
         settle = _settle_time(rows, IDENT_TOL)
         err = float(np.max(np.abs(rows[rows[:, 0] >= IDENT_SETTLE_S, 1] / mu - 1.0)))
         util = float(np.min(np.max(rows[:, 3:5], axis=0)))
@@ -92,7 +93,7 @@ def check(json: bool = False) -> dict:
                       "settle_s": settle, "max_rel_err": err,
                       "pass": settle <= IDENT_SETTLE_S and util > 0.8 and err <= IDENT_TOL})
     t_step = 3.0
-    rows = drive(lambda t: 1.2 if t < t_step else 0.7, ramp_ay(0.9 * 1.2), MHE(**MHE_MULTI), t_end=5.0)
+    rows = drive(lambda t: 1.2 if t < t_step else 0.7, ramp_ay(0.9 * 1.2), MHE(**MHE_MULTI, prior=prior), t_end=5.0)
     settle = _settle_time(rows, STEP_TOL, t_from=t_step)
     util = float(np.min(np.max(rows[(rows[:, 0] > 1.0) & (rows[:, 0] < t_step), 3:5], axis=0)))
     err = float(np.max(np.abs(rows[rows[:, 0] >= t_step + STEP_SETTLE_S, 1] / 0.7 - 1.0)))
@@ -106,7 +107,7 @@ def check(json: bool = False) -> dict:
     for label, settings in (("single", MHE_SINGLE), ("multi", MHE_MULTI)):
         for name, ay, accel in (("straight", weave, surge),
                                 (f"gentle corner {GENTLE_AY_G} g", ramp_ay(GENTLE_AY_G), None)):
-            rows = drive(lambda t: 0.7, ay, MHE(**settings), t_end=4.0, accel_of_t=accel)
+            rows = drive(lambda t: 0.7, ay, MHE(**settings, prior=prior), t_end=4.0, accel_of_t=accel)
             drift = float(np.max(np.abs(rows[:, 1] / prior_mu - 1.0)))
             cases.append({"name": f"{name}, mu=0.7, {label}-surface settings", "kind": "drift",
                           "mu_true": 0.7, "settings": dict(settings),

@@ -3,7 +3,7 @@ cautious.
 
 Each stage of the MPCC's horizon (and each point of the viability envelope) is planned with the
 smaller of the MHE's current peak friction and the map's cautious value where that stage is
-(:meth:`GripMap.cautious`). The estimate is lowered by scaling both axles' ``D`` by the same
+(:meth:`GripMap.cautious`), where the map's is lower by more than ``GripSettings.tolerance``. The estimate is lowered by scaling both axles' ``D`` by the same
 factor and their ``B`` by its inverse, which keeps the cornering stiffness ``B C D`` that the
 MHE's parametrisation ties (:mod:`admpcc.estimation.mhe`).
 """
@@ -48,9 +48,15 @@ class GripBelief:
         :meth:`admpcc.mpcc.MPCC.solve` takes."""
         eta = np.asarray(eta, dtype=float)
         mu = effective_peak_friction(eta, self.params)[2]
-        if not np.isfinite(mu) or not self.map.lowest() < mu:
+        below = mu - self.map.settings.tolerance
+        if not np.isfinite(mu) or not self.map.lowest() < below:
             return eta
-        return lambda theta: _scale(eta, np.minimum(1.0, self.map.cautious(theta) / mu)[:, None])
+
+        def at(theta):
+            cautious = self.map.cautious(theta)
+            return _scale(eta, np.where(cautious < below, cautious / mu, 1.0)[:, None])
+
+        return at
 
 
 def _scale(eta: np.ndarray, factor: np.ndarray) -> np.ndarray:

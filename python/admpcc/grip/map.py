@@ -45,12 +45,16 @@ class GripSettings:
     """Cautious value = mean - ``margin`` x standard error of the mean."""
     spread_m: float = 10.0
     """The cautious value at ``theta`` is the lowest within this distance either side, m."""
+    tolerance: float = 0.05
+    """A controller lowers a stage to the map's value only where that is below its current
+    estimate by more than this (the MHE's own error at the peak): where the map agrees with the
+    estimate within its error, the estimate stands, so a dry lap costs nothing."""
 
     def __post_init__(self):
         for name in ("cell_m", "half_life_s", "noise"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"GripSettings.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("utilisation", "min_weight", "margin", "spread_m"):
+        for name in ("utilisation", "min_weight", "margin", "spread_m", "tolerance"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"GripSettings.{name} must be >= 0, got {getattr(self, name)!r}")
 
@@ -93,6 +97,8 @@ class GripMap:
             self.time = float(time)
         values = (theta, mu, utilisation)
         if not all(math.isfinite(v) for v in values) or utilisation < self.settings.utilisation:
+            if dt > 0:
+                self._refresh()
             return False
         k = int(self.cell(theta))
         self.weight[k] += 1.0
@@ -128,8 +134,8 @@ class GripMap:
         self._cautious = lowest
 
     def cautious(self, theta) -> np.ndarray:
-        """The cautious peak friction at each ``theta`` (``inf`` where the map knows nothing);
-        as of the last sample (ageing alone moves it little, and only towards ``inf``)."""
+        """The cautious peak friction at each ``theta`` (``inf`` where the map knows nothing),
+        as of the last ``update``."""
         return self._cautious[self.cell(theta)]
 
     def lowest(self) -> float:

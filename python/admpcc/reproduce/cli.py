@@ -19,6 +19,9 @@ def add_parser(sub) -> None:
     r.add_argument("--scheduler", help="address of a running Dask scheduler")
     r.add_argument("--slurm", help="TOML file with a [slurm] table")
     r.add_argument("--model", help="PaIML model folder (default: the shipped one)")
+    r.add_argument("--multi", default="multi-surface",
+                   help="scenario of Table II and the robustness layouts (built-in name or TOML file; its laps "
+                        "are Table II's: multi-surface-10 for 10 laps)")
     r.add_argument("--race-timeout", type=float, default=RACE_TIMEOUT_S, metavar="S",
                    help=f"stop a race after S seconds of wall time per lap (default {RACE_TIMEOUT_S:.0f}; 0: no limit)")
     r.add_argument("--quick", action="store_true", help="1 lap and 2 layouts: a first look in a few minutes")
@@ -39,7 +42,7 @@ def main(args) -> int:
         return 2
     try:
         path = reproduce(args.out, laps, solvers, variants, args.seed, args.executor, args.workers, args.scheduler,
-                         args.slurm, model=args.model, progress=not args.quiet,
+                         args.slurm, multi=args.multi, model=args.model, progress=not args.quiet,
                          timeout_per_lap_s=args.race_timeout)
     except (ExecutorError, LookupError, ValueError, OSError) as e:
         print(f"admpcc reproduce: {e}", file=sys.stderr)

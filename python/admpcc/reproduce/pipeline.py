@@ -16,6 +16,7 @@ from pathlib import Path
 from ..defaults import SOLVERS
 from ..provenance import code_version, machine, now
 from ..runs import RACE_TIMEOUT_S
+from ..scenarios import load_scenario
 from . import analysis, paper, tables
 from .plan import ZONE_COUNT, ZONE_GAP_M, ZONE_LENGTH_M, ZONE_MU, build_plan
 
@@ -94,7 +95,7 @@ def reproduce(out="runs/reproduce", laps: int = 10, solvers=SOLVERS, variants: i
           *analysis.single_surface(t1, solvers), ""]
     for solver in solvers:
         md += _figures(ok, "I", solver, out, 9 if laps >= 10 else None) + [""]
-    md += [f"## Table II: multi surface, 1 lap ({multi})", "", tables.markdown_table(t2), "",
+    md += [f"## Table II: multi surface, {load_scenario(multi).laps} lap(s) ({multi})", "", tables.markdown_table(t2), "",
            *analysis.multi_surface(t2, solvers), ""]
     for solver in solvers:
         md += _figures(ok, "II", solver, out, None) + [""]

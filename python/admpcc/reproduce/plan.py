@@ -58,13 +58,17 @@ def zone_layout(length_m: float, rng: np.random.Generator, tries: int = 1000) ->
 
 def build_plan(single: str, multi: str, laps: int, solvers, variants: int, seed: int, multi_length_m: float,
                controllers=CONTROLLERS, model: str | None = None) -> list[RaceSpec]:
-    """Table I (``single``, ``laps`` laps), Table II (``multi``, 1 lap) and ``variants`` robustness
-    layouts of ``multi`` (1 lap), every controller with every solver."""
+    """Table I (``single``, ``laps`` laps), Table II (``multi``, its own laps: 1 for the paper's,
+    10 for ``multi-surface-10``) and ``variants`` robustness layouts of ``multi`` (1 lap), every
+    controller with every solver."""
+    from ..scenarios import load_scenario
+
+    multi_laps = load_scenario(multi).laps
     plan = []
     for solver in solvers:
         for c in controllers:
             plan.append(RaceSpec(f"I-{solver}-{c}", "I", single, c, solver, laps, model=model))
-            plan.append(RaceSpec(f"II-{solver}-{c}", "II", multi, c, solver, 1, model=model))
+            plan.append(RaceSpec(f"II-{solver}-{c}", "II", multi, c, solver, multi_laps, model=model))
     for v in range(variants):
         zones = zone_layout(multi_length_m, np.random.default_rng(seed + v))
         for solver in solvers:
