@@ -112,6 +112,24 @@ def test_all_plans_every_listed_track_without_racing(monkeypatch, tmp_path):
     assert scenario_of(plan_sweep("kart", "mpcc", "quick")[0].to_dict()).controller.solver == SOLVER
 
 
+def test_seeded_zone_layouts_and_grip_reach_each_race():
+    from admpcc.reproduce.plan import ZONE_COUNT, ZONE_MU
+
+    plan = plan_sweep("kart", "a-mpcc", "multi-surface", ("fatrop", "ipopt"), 1.0, 3, zones_seed=7, grip="map")
+    assert plan[0].zones == plan[1].zones  # per track, not per solver
+    assert plan == plan_sweep("kart", "a-mpcc", "multi-surface", ("fatrop", "ipopt"), 1.0, 3,
+                              zones_seed=7, grip="map")  # seeded
+    assert plan[0].zones != plan_sweep("kart", "a-mpcc", "multi-surface", scale=1.0, zones_seed=8)[0].zones
+    s = scenario_of(plan[1].to_dict())
+    assert s.controller.grip == "map" and s.laps == 3 and s.track == "kart" and s.scale == 1.0
+    assert ZONE_COUNT[0] <= len(s.zones) <= ZONE_COUNT[1]
+    assert all(ZONE_MU[0] <= z.mu <= ZONE_MU[1] for z in s.zones)
+    with pytest.raises(ValueError, match="unknown grip"):
+        plan_sweep("kart", "a-mpcc", "quick", grip="sometimes")
+    with pytest.raises(ValueError, match="hard: no layout of .* longer laps"):  # a lap of 57 m
+        plan_sweep("hard", "a-mpcc", "multi-surface", zones_seed=7)
+
+
 def test_bad_requests_fail_before_any_race(tmp_path, capsys):
     with pytest.raises(TrackNotFoundError, match="nosuchtrack"):
         plan_sweep("kart,nosuchtrack", "mpcc", "quick")

@@ -69,6 +69,10 @@ Choices the paper leaves open (all in :class:`admpcc.mpcc.MPCCConfig`):
   and ``nlp_hess_l``). FATROP also keeps its warm start
   near the solution (``mu_init = 1e-3``, ``bound_push = bound_frac = 1e-5``, barrier decrease
   factor 0.1), which saves iterations.
+* Road parameters per stage: ``eta`` is a parameter of each stage of the compiled NLP, so that a
+  controller can plan each stage with the friction expected where it will be (a friction map,
+  :mod:`admpcc.grip`); :meth:`MPCC.solve` takes one ``eta`` for all stages or a function of
+  ``theta``, evaluated at each stage's ``theta_bar`` and along the lap for the envelope.
 * Failure: a solve that does not report success, or returns non-finite values, is replaced by the
   previous plan shifted by one stage and counted in ``failures``; the returned input is always
   finite and within the limits.

@@ -34,8 +34,10 @@ def _title(plan: list[SweepSpec], rows: list[dict]) -> str:
     laps = next((r["laps"] for r in rows if r.get("laps") is not None), spec.laps)
     scenario = Path(spec.scenario).name
     where = f" x {scale:g}" if scale is not None else ""
+    extra = "".join([", seeded zone layouts" if spec.zones is not None else "",
+                     f", grip {spec.grip}" if spec.grip is not None else ""])
     return (f"Sweep: {spec.controller} on {len({s.track for s in plan})} track(s), scenario {scenario}{where}, "
-            f"{laps if laps is not None else '?'} lap(s)")
+            f"{laps if laps is not None else '?'} lap(s){extra}")
 
 
 def _montage(plan: list[SweepSpec], results: dict, out: Path, title: str) -> Path | None:

@@ -129,4 +129,7 @@ def _layout(path: Path, scale: float, seed: int) -> tuple:
     from ..reproduce.plan import zone_layout
 
     length = Track.from_csv(str(path), scale=scale).length
-    return tuple(list(z) for z in zone_layout(length, np.random.default_rng(seed)))
+    try:
+        return tuple(list(z) for z in zone_layout(length, np.random.default_rng(seed)))
+    except ValueError as e:
+        raise ValueError(f"{path.stem}: {e}; --zones-seed needs longer laps") from None
