@@ -54,7 +54,8 @@ def test_model_saves_loads_and_predicts_identically(small_labels, model_dir, tmp
     (lambda s: s.update(features=list(reversed(s["features"]))), "do not match feature set 'paper'"),
     (lambda s: s.update(target_transform="identity"), "transform 'identity'"),
     (lambda s: s.update(xgboost_version="1.7.6"), "trained with xgboost 1.7.6"),
-    (lambda s: s.update(feature_set="preview"), "unknown feature set 'preview'"),
+    (lambda s: s.update(feature_set="road"), "unknown feature set 'road'"),
+    (lambda s: s.update(feature_set="preview"), "do not match feature set 'preview'"),
     (lambda s: s.update(format="admpcc paiml 0"), "format 'admpcc paiml 0'"),
 ])
 def test_mismatched_sidecar_is_refused(model_dir, tmp_path, change, message):
@@ -89,3 +90,63 @@ def test_learned_controllers_drive_a_short_race(model_dir, controller):
     assert all("paiml" in r["action"].timings_ms for r in rec.rows)
     qs = np.array([r["action"].q for r in rec.rows])
     assert np.ptp(qs, axis=0).max() > 0  # q follows the state
+
+
+def _ref(export):
+    from admpcc.model import ReferencePath
+
+    return ReferencePath.from_export(export)
+
+
+def test_preview_features_on_a_circle_and_on_a_straight():
+    from admpcc.model import eta_from_mu
+    from admpcc.paiml.features import CORNER_CAP_M, PREVIEW_FEATURES, RoadPreview
+
+    eta = eta_from_mu(1.2)
+    s = np.linspace(0.0, 2 * np.pi, 2000, endpoint=False)
+    for radius, sign in ((20.0, 1.0), (60.0, -1.0)):  # anticlockwise (left), clockwise (right)
+        ring = _sim_track(radius * np.cos(s), sign * radius * np.sin(s))
+        preview = RoadPreview(_ref(ring.export()))
+        x0, y0, phi0 = preview.ref.pose(10.0)
+        f = dict(zip(PREVIEW_FEATURES, preview.features([x0, y0, phi0, 12.0, 0.0, 0.0, 0.0], 10.0, eta)))
+        for t in ("ay_0.5s", "ay_1s", "ay_2s"):  # v^2 / R everywhere ahead, left positive
+            assert np.isclose(f[t], sign * 144.0 / radius, rtol=2e-3)
+        assert abs(f["e_c"]) < 1e-6 and abs(f["dpsi"]) < 1e-6
+        assert f["corner_m"] == (0.0 if radius < 30.0 else CORNER_CAP_M)
+    # A stadium: on its straight nothing bends, and the next corner is where the half circle starts.
+    from test_mpcc import stadium_export
+
+    preview = RoadPreview(_ref(stadium_export(radius=20.0)))
+    x0, y0, phi0 = preview.ref.pose(50.0)
+    f = dict(zip(PREVIEW_FEATURES, preview.features([x0, y0 + 1.0, phi0 + 0.1, 10.0, 0.5, 0.0, 0.0], 50.0, eta)))
+    assert abs(f["ay_0.5s"]) < 1e-3 and abs(f["ay_1s"]) < 1e-3
+    assert np.isclose(f["e_c"], -1.0, atol=1e-6) and np.isclose(f["dpsi"], 0.1) and f["vy"] == 0.5
+    assert np.isclose(f["corner_m"], 100.0, atol=0.5)  # the straight ends at 150 m
+
+
+def _sim_track(x, y):
+    from admpcc import _sim
+
+    return _sim.Track.from_arrays(x, y, np.full(x.size, 4.0), np.full(x.size, 4.0))
+
+
+def test_a_preview_model_round_trips_and_its_online_features_are_the_training_ones(small_labels, tmp_path):
+    from admpcc.labels.store import LabelStore
+    from admpcc.paiml.features import PREVIEW_FEATURES
+    from admpcc.paiml.train import _track_ref, load_rows
+
+    out = tmp_path / "preview"
+    train([small_labels], out, trees=10, depth=3, include_invalid=True, feature_set="preview")
+    model = PaIMLModel.load(out)
+    assert model.sidecar["feature_set"] == "preview" and model.sidecar["features"] == list(PREVIEW_FEATURES)
+    with pytest.raises(ModelError, match="centre line"):
+        WeightPredictor(model)
+    scenario = LabelStore(small_labels).manifest()["states"]["scenario"]
+    online = WeightPredictor(model, ref=_track_ref(scenario))
+    X, *_ = load_rows([small_labels], "preview", include_invalid=True)
+    rows = [r for r in LabelStore(small_labels).table().to_pylist() if r["status"] == "ok"]
+    for r, trained in zip(rows, X):
+        x = np.array([r[n] for n in ("X", "Y", "phi", "vx", "vy", "r", "delta")])
+        eta = np.array([r[f"eta_{n}"] for n in ("Dr", "Cr", "Br", "Df", "Cf", "Bf", "Ca")])
+        assert np.array_equal(online.features(x, r["theta"], eta), trained)
+    assert np.all(np.isfinite(online(x, r["theta"], eta)))

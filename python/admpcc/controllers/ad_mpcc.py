@@ -25,7 +25,7 @@ class ADMPCCController(MPCCLoop):
         super().__init__(track, **settings)
         self.road = Road(self, mhe_T, mhe_c, mhe_sigma, mhe_prior, grip, grip_settings)
         self.mhe = self.road.mhe
-        self.weights = WeightPredictor(PaIMLModel.load(model), q_period, self.params)
+        self.weights = WeightPredictor(PaIMLModel.load(model), q_period, self.params, self.mpcc.ref)
 
     @property
     def grip_map(self):

@@ -23,7 +23,7 @@ class DiffMPCCController(MPCCLoop):
 
         super().__init__(track, **settings)
         self.eta = np.asarray(ETA_GT if eta is None else eta, dtype=float)
-        self.weights = WeightPredictor(PaIMLModel.load(model), q_period, self.params)
+        self.weights = WeightPredictor(PaIMLModel.load(model), q_period, self.params, self.mpcc.ref)
 
     def reset(self, obs: Observation) -> None:
         self.weights.reset()

@@ -19,6 +19,8 @@ def add_parser(sub) -> None:
     t.add_argument("--include-invalid", action="store_true",
                    help="also train on labels whose q crashed or lost progress in the validation rollouts")
     t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--features", default="paper", choices=["paper", "preview"],
+                   help="feature set: the paper's (with theta, for its track only) or the road ahead (any track)")
     paiml.set_defaults(func=main)
 
 
@@ -28,7 +30,7 @@ def main(args) -> int:
 
     try:
         model = train(args.labels, args.out, trees=args.trees, depth=args.depth, learning_rate=args.learning_rate,
-                      include_invalid=args.include_invalid, seed=args.seed)
+                      include_invalid=args.include_invalid, feature_set=args.features, seed=args.seed)
     except (LabelError, OSError, ValueError) as e:
         print(f"admpcc paiml train: {e}", file=sys.stderr)
         return 2

@@ -4,21 +4,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from .features import paper_features
+from .features import feature_function
 from .model import ModelError, PaIMLModel
 
 
 class WeightPredictor:
     """Predicts ``q`` every ``period`` control steps (holding it in between) from the state,
     the progress and the controller's ``eta``; counts the steps whose features were clamped to
-    the model's training ranges (``clamped``)."""
+    the model's training ranges (``clamped``). ``ref``: the track's centre line, which a model
+    of the ``preview`` feature set needs (:mod:`admpcc.paiml.features`)."""
 
-    def __init__(self, model: PaIMLModel | None = None, period: int = 1, params=None):
+    def __init__(self, model: PaIMLModel | None = None, period: int = 1, params=None, ref=None):
         if period < 1:
             raise ValueError(f"the q update period must be >= 1 control step, got {period}")
         self.model = model or PaIMLModel.load()
-        if self.model.sidecar["feature_set"] != "paper":
-            raise ModelError(f"feature set {self.model.sidecar['feature_set']!r} is not computed online yet")
+        try:
+            self._features = feature_function(self.model.sidecar["feature_set"], ref)
+        except ValueError as e:
+            raise ModelError(str(e)) from None
         self.period, self.params = period, params
         self.reset()
 
@@ -26,8 +29,8 @@ class WeightPredictor:
         self.clamped, self._k, self.q = 0, 0, None
 
     def features(self, x, theta: float, eta) -> np.ndarray:
-        """The model's features (:func:`admpcc.paiml.features.paper_features`)."""
-        return paper_features(x, theta, eta, self.params)
+        """The model's features (its feature set's function of :mod:`admpcc.paiml.features`)."""
+        return self._features(x, theta, eta, self.params)
 
     def __call__(self, x, theta: float, eta) -> np.ndarray:
         if self.q is None or self._k % self.period == 0:

@@ -4,8 +4,10 @@ Training rows: the labels with ``status == "ok"`` and, unless ``include_invalid`
 (the label's ``q`` neither crashed the real closed loop nor lost progress against ``Q0``,
 :mod:`admpcc.labels.task`). Targets: ``log q`` (the weights span orders of magnitude and
 Algorithm 1 moves them multiplicatively). Validation, stored in the sidecar and printed:
-leave-one-friction-out (train on every other ``mu``, test on this one) and 5-fold (seeded),
-RMSE in ``log q`` and R² per weight.
+leave-one-friction-out (train on every other ``mu``, test on this one), with label sets of several
+tracks leave-one-track-out (the same per track), and 5-fold (seeded), RMSE in ``log q`` and R² per
+weight. Features: the set a model names (:mod:`admpcc.paiml.features`), computed from each label's
+state on its label set's track by the same function the controllers call online.
 """
 
 from __future__ import annotations
@@ -13,34 +15,61 @@ from __future__ import annotations
 import numpy as np
 
 from ..provenance import code_version, machine, now, stable_hash
-from .features import FEATURE_SETS
+from .features import FEATURE_SETS, PAPER_FEATURES, feature_function
 from .model import FORMAT, TRANSFORM, WEIGHTS, PaIMLModel, default_box, xgboost_version
 
 TREES, DEPTH, LEARNING_RATE = 100, 6, 0.3
 """The paper's 100 trees of depth 6; XGBoost's default learning rate."""
 
 
+def _track_ref(scenario: dict):
+    """The centre line (:class:`admpcc.model.ReferencePath`) of a label set's states scenario."""
+    from .._sim import Track
+    from ..model import ReferencePath
+    from ..tracks import resolve_track
+
+    track = Track.from_csv(resolve_track(scenario["track"]), scale=scenario["scale"])
+    return ReferencePath.from_export(track.export(), half_width=scenario.get("half_width"))
+
+
+def row_features(rows: list[dict], feature_set: str, scenario: dict) -> list[list[float]]:
+    """The ``feature_set`` features of label rows of the states ``scenario``: the paper's as the
+    labels stored them, others by their online function on the rows' state, ``theta`` and ``eta``."""
+    from ..model import ETA_NAMES, STATE_NAMES
+
+    if feature_set == "paper":
+        return [[r[f"f_{n}"] for n in PAPER_FEATURES] for r in rows]
+    f = feature_function(feature_set, _track_ref(scenario))
+    return [f(np.array([r[n] for n in STATE_NAMES]), r["theta"], np.array([r[f"eta_{n}"] for n in ETA_NAMES])).tolist()
+            for r in rows]
+
+
 def load_rows(labels_dirs, feature_set: str = "paper", include_invalid: bool = False):
-    """``(X, log Q, mu, sources)`` of the usable rows of the label sets in ``labels_dirs``."""
+    """``(X, log Q, mu, track, sources)`` of the usable rows of the label sets in ``labels_dirs``
+    (``track``: each row's track name)."""
     from ..labels.settings import LabelError
     from ..labels.store import LabelStore
 
-    names = FEATURE_SETS[feature_set]
-    xs, ys, mus, sources = [], [], [], []
+    if feature_set not in FEATURE_SETS:
+        raise ValueError(f"unknown feature set {feature_set!r} (known: {', '.join(FEATURE_SETS)})")
+    xs, ys, mus, tracks, sources = [], [], [], [], []
     for folder in labels_dirs:
         store = LabelStore(folder)
         manifest, table = store.manifest(), store.table()
         if manifest is None or table is None:
             raise LabelError(f"{folder}: no label set here")
+        scenario = manifest["states"]["scenario"]
         rows = [r for r in table.to_pylist() if r["status"] == "ok" and (include_invalid or r["valid"])]
-        xs += [[r[f"f_{n}"] for n in names] for r in rows]
+        xs += row_features(rows, feature_set, scenario)
         ys += [[np.log(r[w]) for w in WEIGHTS] for r in rows]
         mus += [r["mu"] for r in rows]
+        tracks += [scenario["track"]] * len(rows)
         sources.append({"path": str(folder), "manifest_hash": stable_hash(manifest),
-                        "settings_hash": manifest["settings_hash"], "rows": table.num_rows, "rows_used": len(rows)})
+                        "settings_hash": manifest["settings_hash"], "rows": table.num_rows, "rows_used": len(rows),
+                        "track": scenario["track"], "scale": scenario["scale"]})
     if len(xs) < 10:
         raise LabelError(f"only {len(xs)} usable labels in {', '.join(map(str, labels_dirs))}: need 10 at least")
-    return np.array(xs), np.array(ys), np.array(mus), sources
+    return np.array(xs), np.array(ys), np.array(mus), np.array(tracks), sources
 
 
 def fit(X, Y, trees: int = TREES, depth: int = DEPTH, learning_rate: float = LEARNING_RATE, seed: int = 0):
@@ -68,15 +97,22 @@ def _predict(boosters, X):
     return np.column_stack([b.predict(d) for b in boosters])
 
 
-def validate(X, Y, mu, folds: int = 5, **fit_args) -> dict:
-    """Leave-one-friction-out and ``folds``-fold scores (module docstring)."""
-    lofo = {}
-    for m in sorted(set(mu)):
-        test = np.isclose(mu, m)
+def _held_out(X, Y, groups, **fit_args) -> dict:
+    """Scores on each group of rows of a model trained on the others."""
+    out = {}
+    for g in sorted(set(groups)):
+        test = groups == g
         if test.all():
             continue
-        lofo[f"{m:g}"] = {"rows": int(test.sum()),
-                          **_scores(Y[test], _predict(fit(X[~test], Y[~test], **fit_args), X[test]))}
+        out[f"{g:g}" if isinstance(g, float) else str(g)] = {
+            "rows": int(test.sum()), **_scores(Y[test], _predict(fit(X[~test], Y[~test], **fit_args), X[test]))}
+    return out
+
+
+def validate(X, Y, mu, folds: int = 5, tracks=None, **fit_args) -> dict:
+    """Leave-one-friction-out, leave-one-track-out (with rows of several ``tracks``) and
+    ``folds``-fold scores (module docstring)."""
+    lofo = _held_out(X, Y, np.round(np.asarray(mu, dtype=float), 6), **fit_args)
     order = np.random.default_rng(fit_args.get("seed", 0)).permutation(len(X))
     P = np.zeros_like(Y)
     for k in range(folds):
@@ -87,16 +123,19 @@ def validate(X, Y, mu, folds: int = 5, **fit_args) -> dict:
     for j, w in enumerate(WEIGHTS):
         rm = [v[w]["rmse_log"] for v in lofo.values()]
         pooled[w] = {"rmse_log_mean": float(np.mean(rm)) if rm else None}
-    return {"leave_one_friction_out": lofo, "leave_one_friction_out_mean": pooled,
-            f"kfold_{folds}": _scores(Y, P), "constant_baseline": _scores(Y, np.broadcast_to(Y.mean(axis=0), Y.shape))}
+    out = {"leave_one_friction_out": lofo, "leave_one_friction_out_mean": pooled,
+           f"kfold_{folds}": _scores(Y, P), "constant_baseline": _scores(Y, np.broadcast_to(Y.mean(axis=0), Y.shape))}
+    if tracks is not None and len(set(tracks)) > 1:
+        out["leave_one_track_out"] = _held_out(X, Y, np.asarray(tracks), **fit_args)
+    return out
 
 
 def train(labels_dirs, out, trees: int = TREES, depth: int = DEPTH, learning_rate: float = LEARNING_RATE,
           include_invalid: bool = False, feature_set: str = "paper", seed: int = 0) -> PaIMLModel:
     """Train on ``labels_dirs``, validate, write the model to ``out`` and return it."""
-    X, Y, mu, sources = load_rows(labels_dirs, feature_set, include_invalid)
+    X, Y, mu, tracks, sources = load_rows(labels_dirs, feature_set, include_invalid)
     fit_args = {"trees": trees, "depth": depth, "learning_rate": learning_rate, "seed": seed}
-    metrics = validate(X, Y, mu, **fit_args)
+    metrics = validate(X, Y, mu, tracks=tracks, **fit_args)
     sidecar = {"format": FORMAT, "feature_set": feature_set, "features": list(FEATURE_SETS[feature_set]),
                "target_transform": TRANSFORM, "weights": list(WEIGHTS), "box": default_box(),
                "feature_ranges": np.column_stack([X.min(axis=0), X.max(axis=0)]).tolist(),
@@ -121,6 +160,8 @@ def format_metrics(sidecar: dict) -> str:
 
     for mu, s in m["leave_one_friction_out"].items():
         lines.append(row(f"mu {mu} ({s['rows']} rows)", s))
+    for track, s in m.get("leave_one_track_out", {}).items():
+        lines.append(row(f"{track} ({s['rows']} rows)", s))
     kfold = next(k for k in m if k.startswith("kfold_"))
     lines.append(row(kfold.replace("_", " ").replace("kfold", "k-fold, k ="), m[kfold]))
     lines.append(row("predict the mean", m["constant_baseline"]))
