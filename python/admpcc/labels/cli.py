@@ -15,6 +15,8 @@ def add_parser(sub) -> None:
     c.add_argument("--out", required=True, help="folder for states.parquet and manifest.json")
     c.add_argument("--scenario", default="single-surface", help="built-in name or TOML file (its surface is replaced)")
     c.add_argument("--mu", type=float, nargs="+", help="frictions (default 0.5 0.6 ... 1.2)")
+    c.add_argument("--track", help="track name or CSV path (replaces the scenario's)")
+    c.add_argument("--scale", type=float, help="track scale (replaces the scenario's)")
     c.add_argument("--laps", type=int, default=1)
     c.add_argument("--every", type=int, default=2, help="keep every K-th control step (default 2: 0.1 s)")
     c.add_argument("--solver", choices=SOLVERS, default=SOLVER)
@@ -51,7 +53,7 @@ def main(args) -> int:
     try:
         if args.labels_cmd == "collect":
             manifest = collect(args.out, args.scenario, args.mu or PAPER_MUS, args.laps, args.every, args.solver,
-                               progress=not args.quiet)
+                               progress=not args.quiet, track=args.track, scale=args.scale)
             print(format_collect(manifest))
             return 0
         if args.labels_cmd == "generate":

@@ -32,9 +32,10 @@ def state_id(mu: float, step: int) -> str:
     return f"mu{mu:.2f}-k{step:05d}"
 
 
-def _scenario(name: str, mu: float, laps: int):
+def _scenario(name: str, mu: float, laps: int, track: str | None = None, scale: float | None = None):
     s = load_scenario(name)
-    return dataclasses.replace(s, mu=float(mu), zones=(), laps=laps)
+    where = {k: v for k, v in (("track", track), ("scale", scale)) if v is not None}
+    return dataclasses.replace(s, mu=float(mu), zones=(), laps=laps, **where)
 
 
 def scenario_record(s) -> dict:
@@ -44,11 +45,15 @@ def scenario_record(s) -> dict:
 
 
 def collect(out, scenario: str = "single-surface", mus=PAPER_MUS, laps: int = 1, every: int = 2,
-            solver: str = SOLVER, progress: bool = True) -> dict:
-    """Drive the laps, write the states and the manifest into ``out``; return the manifest."""
+            solver: str = SOLVER, progress: bool = True, track: str | None = None,
+            scale: float | None = None) -> dict:
+    """Drive the laps, write the states and the manifest into ``out``; return the manifest.
+    ``track`` and ``scale`` replace the scenario's where given (labels of another circuit)."""
     from ..controllers import MPCCController
     from ..race import run_race
 
+    if scale is not None and not scale > 0:
+        raise ValueError(f"--scale must be > 0, got {scale}")
     if every < 1 or laps < 1:
         raise ValueError(f"--every and --laps must be >= 1, got {every} and {laps}")
     if not mus or any(not 0.0 < float(m) <= 2.0 for m in mus):
@@ -57,7 +62,7 @@ def collect(out, scenario: str = "single-surface", mus=PAPER_MUS, laps: int = 1,
     started, rows, runs = time.perf_counter(), [], []
     base = None
     for mu in mus:
-        s = _scenario(scenario, mu, laps)
+        s = _scenario(scenario, mu, laps, track, scale)
         base = base or s
         eta = eta_from_mu(mu)
 
