@@ -60,14 +60,9 @@ from typing import Any
 from . import tracks
 from .defaults import DT, MHE_MULTI, MHE_SINGLE, Q0, SOLVER, SOLVERS, T_H
 from .defaults import MU_GT as DEFAULT_MU
+from . import scenario_fields as fields
+from .scenario_fields import ScenarioError
 
-#: Peak friction the tyre model is parametrised for (SPEC section 1 uses 0.5 ... 1.3); 2 leaves
-#: room for experiments while catching a percentage typed as a number.
-MU_RANGE = (0.0, 2.0)
-
-
-class ScenarioError(ValueError):
-    """An invalid scenario; the message names the source and the field."""
 
 
 @dataclass(frozen=True)
@@ -163,54 +158,6 @@ class Scenario:
         return tuple(out)
 
 
-# -- validation helpers: each takes the dotted field name for the message ------------------------
-
-
-def _fail(where: str, key: str, message: str) -> ScenarioError:
-    return ScenarioError(f"{where}: {key}: {message}" if key else f"{where}: {message}")
-
-
-def _number(where: str, key: str, value: Any, lo: float, hi: float, lo_open: bool) -> float:
-    if value is None:
-        raise _fail(where, key, "is missing")
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise _fail(where, key, f"must be a number, got {value!r}")
-    if (value <= lo if lo_open else value < lo) or value > hi:
-        if math.isinf(hi):
-            wanted = f"be {'>' if lo_open else '>='} {lo:g}"
-        else:
-            wanted = f"lie in {'(' if lo_open else '['}{lo:g}, {hi:g}]"
-        raise _fail(where, key, f"must {wanted}, got {value!r}")
-    return float(value)
-
-
-def _positive(where: str, key: str, value: Any, hi: float = math.inf) -> float:
-    return _number(where, key, value, 0.0, hi, lo_open=True)
-
-
-def _mu(where: str, key: str, value: Any) -> float:
-    return _number(where, key, value, *MU_RANGE, lo_open=True)
-
-
-def _positive_int(where: str, key: str, value: Any, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        kind = "a positive integer" if minimum == 1 else f"an integer >= {minimum}"
-        raise _fail(where, key, f"must be {kind}, got {value!r}")
-    return value
-
-
-def _table(where: str, key: str, value: Any, allowed: set[str]) -> dict:
-    if not isinstance(value, dict):
-        raise _fail(where, key, f"must be a table, got {value!r}")
-    unknown = sorted(set(value) - allowed)
-    if unknown:
-        prefix = f"{key}." if key else ""
-        raise ScenarioError(
-            f"{where}: unknown key {prefix}{unknown[0]} (allowed: {', '.join(sorted(allowed))})"
-        )
-    return value
-
-
 # -- parsing ---------------------------------------------------------------------------------------
 
 _TOP_KEYS = {"description", "track", "scale", "half_width", "vx0", "laps", "dt", "surface",
@@ -221,27 +168,27 @@ def parse_surface(
     data: Any, where: str, metre_scale: float = 1.0
 ) -> tuple[float, tuple[SurfaceZone, ...]]:
     """``(default mu, zones)`` of a ``[surface]`` table; metre zones are times ``metre_scale``."""
-    table = _table(where, "surface", data, {"mu", "zones"})
-    mu = _mu(where, "surface.mu", table.get("mu", DEFAULT_MU))
+    table = fields.table(where, "surface", data, {"mu", "zones"})
+    mu = fields.friction(where, "surface.mu", table.get("mu", DEFAULT_MU))
     raw = table.get("zones", [])
     if not isinstance(raw, list):
-        raise _fail(where, "surface.zones", f"must be an array of tables, got {raw!r}")
+        raise fields.fail(where, "surface.zones", f"must be an array of tables, got {raw!r}")
     zones = []
     for i, entry in enumerate(raw):
         key = f"surface.zones[{i}]"
-        zone = _table(where, key, entry, {"start_m", "end_m", "start_frac", "end_frac", "mu"})
+        zone = fields.table(where, key, entry, {"start_m", "end_m", "start_frac", "end_frac", "mu"})
         metres, fracs = {"start_m", "end_m"} & set(zone), {"start_frac", "end_frac"} & set(zone)
         if (metres and fracs) or len(metres | fracs) != 2:
-            raise _fail(where, key, "needs start_m and end_m, or start_frac and end_frac")
+            raise fields.fail(where, key, "needs start_m and end_m, or start_frac and end_frac")
         unit, hi = ("m", math.inf) if metres else ("frac", 1.0)
         suffix = "_m" if metres else "_frac"
-        start = _number(where, f"{key}.start{suffix}", zone[f"start{suffix}"], 0.0, hi, False)
-        end = _number(where, f"{key}.end{suffix}", zone[f"end{suffix}"], 0.0, hi, False)
+        start = fields.number(where, f"{key}.start{suffix}", zone[f"start{suffix}"], 0.0, hi, False)
+        end = fields.number(where, f"{key}.end{suffix}", zone[f"end{suffix}"], 0.0, hi, False)
         if end <= start:
             message = f"must be greater than start ({start:g}), got {end:g}"
-            raise _fail(where, f"{key}.end{suffix}", message)
+            raise fields.fail(where, f"{key}.end{suffix}", message)
         factor = metre_scale if unit == "m" else 1.0
-        mu_zone = _mu(where, f"{key}.mu", zone.get("mu"))
+        mu_zone = fields.friction(where, f"{key}.mu", zone.get("mu"))
         zones.append(SurfaceZone(start * factor, end * factor, mu_zone, unit))
     # Zones of one unit can be checked now; mixed units only once the lap length is known.
     for unit in ("m", "frac"):
@@ -249,50 +196,50 @@ def parse_surface(
         for (s0, e0), (s1, e1) in zip(same, same[1:]):
             if s1 < e0:
                 message = f"zones [{s0:g}, {e0:g}] and [{s1:g}, {e1:g}] overlap"
-                raise _fail(where, "surface.zones", message)
+                raise fields.fail(where, "surface.zones", message)
     return mu, tuple(zones)
 
 
 def _parse_controller(data: Any, where: str, base_dir: Path | None = None) -> ControllerSettings:
-    table = _table(where, "controller", data, {"solver", "T_h", "q", "mhe", "model", "q_period", "mu",
+    table = fields.table(where, "controller", data, {"solver", "T_h", "q", "mhe", "model", "q_period", "mu",
                                                 "grip", "grip_margin"})
     default = ControllerSettings()
     solver = table.get("solver", default.solver)
     if solver not in SOLVERS:
         message = f"must be one of {', '.join(SOLVERS)}, got {solver!r}"
-        raise _fail(where, "controller.solver", message)
+        raise fields.fail(where, "controller.solver", message)
     q = table.get("q", list(default.q))
     if not isinstance(q, list) or len(q) != 3:
         message = f"must be a list of 3 numbers [q_c, q_l, q_v], got {q!r}"
-        raise _fail(where, "controller.q", message)
-    mhe = _table(where, "controller.mhe", table.get("mhe", {}), {"T", "c", "sigma", "prior"})
+        raise fields.fail(where, "controller.q", message)
+    mhe = fields.table(where, "controller.mhe", table.get("mhe", {}), {"T", "c", "sigma", "prior"})
     for key, value, allowed in (("grip", table.get("grip", default.grip), ("none", "map")),
                                 ("mhe.prior", mhe.get("prior", default.mhe.prior), ("paper", "identified", "map"))):
         if value not in allowed:
-            raise _fail(where, f"controller.{key}", f"must be one of {', '.join(allowed)}, got {value!r}")
+            raise fields.fail(where, f"controller.{key}", f"must be one of {', '.join(allowed)}, got {value!r}")
     if mhe.get("prior") == "map" and table.get("grip") != "map":
-        raise _fail(where, "controller.mhe.prior", "'map' needs controller.grip = \"map\"")
+        raise fields.fail(where, "controller.mhe.prior", "'map' needs controller.grip = \"map\"")
     model = table.get("model")
     if model is not None and (not isinstance(model, str) or not model.strip()):
-        raise _fail(where, "controller.model", f"must be a model folder, got {model!r}")
+        raise fields.fail(where, "controller.model", f"must be a model folder, got {model!r}")
     if model is not None and base_dir is not None:
         model = str((base_dir / Path(model).expanduser()).resolve())
     mu = table.get("mu")
     return ControllerSettings(
-        mu=None if mu is None else _mu(where, "controller.mu", mu),
+        mu=None if mu is None else fields.friction(where, "controller.mu", mu),
         grip=table.get("grip", default.grip),
-        grip_margin=_number(where, "controller.grip_margin", table.get("grip_margin", default.grip_margin),
+        grip_margin=fields.number(where, "controller.grip_margin", table.get("grip_margin", default.grip_margin),
                             0.0, math.inf, lo_open=False),
         model=model,
-        q_period=_positive_int(where, "controller.q_period", table.get("q_period", 1)),
+        q_period=fields.positive_int(where, "controller.q_period", table.get("q_period", 1)),
         solver=solver,
-        T_h=_positive_int(where, "controller.T_h", table.get("T_h", default.T_h)),
-        q=tuple(_positive(where, f"controller.q[{i}]", v) for i, v in enumerate(q)),
+        T_h=fields.positive_int(where, "controller.T_h", table.get("T_h", default.T_h)),
+        q=tuple(fields.positive(where, f"controller.q[{i}]", v) for i, v in enumerate(q)),
         mhe=MheSettings(
             # The MHE sums residuals tau = 1 .. T-1, so it needs two samples at least.
-            T=_positive_int(where, "controller.mhe.T", mhe.get("T", default.mhe.T), minimum=2),
-            c=_number(where, "controller.mhe.c", mhe.get("c", default.mhe.c), 0.0, 1.0, True),
-            sigma=_number(
+            T=fields.positive_int(where, "controller.mhe.T", mhe.get("T", default.mhe.T), minimum=2),
+            c=fields.number(where, "controller.mhe.c", mhe.get("c", default.mhe.c), 0.0, 1.0, True),
+            sigma=fields.number(
                 where, "controller.mhe.sigma", mhe.get("sigma", default.mhe.sigma),
                 0.0, math.inf, lo_open=False,
             ),
@@ -307,19 +254,19 @@ def parse_scenario(data: dict, name: str, source: str, base_dir: Path | None = N
     A relative track path is taken relative to ``base_dir`` (the scenario file's folder).
     """
     where = source
-    table = _table(where, "", data, _TOP_KEYS)
+    table = fields.table(where, "", data, _TOP_KEYS)
     track = table.get("track")
     if not isinstance(track, str) or not track.strip():
-        raise _fail(where, "track", f"must be a track name or CSV path, got {track!r}")
+        raise fields.fail(where, "track", f"must be a track name or CSV path, got {track!r}")
     if tracks.is_track_path(track) and base_dir is not None:
         track = str((base_dir / Path(track).expanduser()).resolve())
-    scale = _positive(where, "scale", table.get("scale", 1.0))
+    scale = fields.positive(where, "scale", table.get("scale", 1.0))
     half_width = table.get("half_width")
     if half_width is not None:
-        half_width = _positive(where, "half_width", half_width)
+        half_width = fields.positive(where, "half_width", half_width)
     description = table.get("description", "")
     if not isinstance(description, str):
-        raise _fail(where, "description", f"must be a string, got {description!r}")
+        raise fields.fail(where, "description", f"must be a string, got {description!r}")
 
     if "surface" in table:
         mu, zones = parse_surface(table["surface"], where)
@@ -332,9 +279,9 @@ def parse_scenario(data: dict, name: str, source: str, base_dir: Path | None = N
         half_width=half_width,
         mu=mu,
         zones=zones,
-        vx0=_number(where, "vx0", table.get("vx0", 10.0), 0.0, 100.0, lo_open=False),
-        laps=_positive_int(where, "laps", table.get("laps", 1)),
-        dt=_positive(where, "dt", table.get("dt", DT), hi=1.0),
+        vx0=fields.number(where, "vx0", table.get("vx0", 10.0), 0.0, 100.0, lo_open=False),
+        laps=fields.positive_int(where, "laps", table.get("laps", 1)),
+        dt=fields.positive(where, "dt", table.get("dt", DT), hi=1.0),
         controller=_parse_controller(table.get("controller", {}), where, base_dir),
         description=description,
         source=source,
@@ -354,7 +301,7 @@ def _track_default_surface(track: str, scale: float) -> tuple[float, tuple[Surfa
     if layout is None:
         return DEFAULT_MU, ()
     data = _read_toml(layout)
-    _table(str(layout), "", data, {"surface"})
+    fields.table(str(layout), "", data, {"surface"})
     return parse_surface(data.get("surface", {}), str(layout), metre_scale=scale)
 
 

@@ -70,13 +70,13 @@ def collect(out, scenario: str = "single-surface", mus=PAPER_MUS, laps: int = 1,
             return MPCCController(track, solver=solver, T_h=s.controller.T_h, dt=s.dt, q=s.controller.q,
                                   eta=eta, half_width=s.half_width)
 
-        summary, rec, _, _, track = run_race(s, progress=progress, controller_factory=factory)
+        summary, rec, _, _, driven = run_race(s, progress=progress, controller_factory=factory)
         for k, row in enumerate(rec.rows):
             if k % every:
                 continue
             obs, action = row["obs"], row["action"]
             rows.append({"id": state_id(mu, k), "mu": float(mu), "step": k, **dict(zip(STATE_NAMES, map(float, obs.state))),
-                         "theta": float(obs.theta), "lap_frac": float(obs.theta / track.length),
+                         "theta": float(obs.theta), "lap_frac": float(obs.theta / driven.length),
                          "progress": float(obs.progress), "lap": int(obs.laps),
                          **{f"eta_{n}": float(v) for n, v in zip(ETA_NAMES, eta)},
                          "mpcc_ok": bool(action.solver_ok), "mpcc_status": action.status})

@@ -25,7 +25,6 @@ QUICK = {"laps": 1, "variants": 2}
 
 def _lap_length(scenario: str) -> float:
     from .. import Track
-    from ..scenarios import load_scenario
     from ..tracks import resolve_track
 
     s = load_scenario(scenario)
