@@ -61,3 +61,9 @@ SOLVER = "fatrop"
 """Solver of an :class:`admpcc.mpcc.MPCC` built without one and of a race whose scenario names
 none (every built-in scenario): the fast path, which laps every circuit IPOPT laps (issue 24's
 sweeps); IPOPT stays selectable as the reference."""
+
+GRIP = "map"
+"""The adaptive controllers' (``a-mpcc``, ``ad-mpcc``) default ``grip``: plan each stage with a
+friction map learned while driving (:mod:`admpcc.grip`). It changed no lap on one surface and
+lapped at least as often as ``"none"`` on every multi-surface case measured (docs/sweeps/grip.md);
+``"none"`` is the paper's controller, which ``admpcc reproduce`` races."""

@@ -35,7 +35,7 @@ A custom scenario is a TOML file; every key is optional except ``track``::
     model = "models/mine"   # PaIML model folder of diff-mpcc and ad-mpcc (default: the shipped one)
     q_period = 1            # control steps between two predictions of q
     mu = 0.7                # peak friction mpcc and diff-mpcc plan with (default: eta_gt's 1.2)
-    grip = "map"            # a-mpcc, ad-mpcc: "none" (default) or a friction map (admpcc.grip)
+    grip = "map"            # a-mpcc, ad-mpcc: a friction map (admpcc.grip, default) or "none" (the paper's)
     grip_margin = 1.0       # the map's cautious value: mean - grip_margin x its standard error
     [controller.mhe]
     T = 10                  # window length, samples
@@ -58,7 +58,7 @@ from pathlib import Path
 from typing import Any
 
 from . import tracks
-from .defaults import DT, MHE_MULTI, MHE_SINGLE, Q0, SOLVER, SOLVERS, T_H
+from .defaults import DT, GRIP, MHE_MULTI, MHE_SINGLE, Q0, SOLVER, SOLVERS, T_H
 from .defaults import MU_GT as DEFAULT_MU
 from . import scenario_fields as fields
 from .scenario_fields import ScenarioError
@@ -103,7 +103,7 @@ class ControllerSettings:
     model: str | None = None
     q_period: int = 1
     mu: float | None = None
-    grip: str = "none"
+    grip: str = GRIP
     grip_margin: float = 1.0
 
 

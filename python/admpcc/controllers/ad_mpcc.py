@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from ..defaults import MHE_SINGLE
+from ..defaults import GRIP, MHE_SINGLE
 from .ampcc import Road
 from .base import Action, MPCCLoop, Observation
 
@@ -19,7 +19,7 @@ class ADMPCCController(MPCCLoop):
 
     def __init__(self, track, *, model=None, q_period: int = 1, mhe_T: int = MHE_SINGLE["T"],
                  mhe_c: float = MHE_SINGLE["c"], mhe_sigma: float = MHE_SINGLE["sigma"],
-                 mhe_prior: str = "paper", grip: str = "none", grip_settings=None, **settings):
+                 mhe_prior: str = "paper", grip: str = GRIP, grip_settings=None, **settings):
         from ..paiml import PaIMLModel, WeightPredictor
 
         super().__init__(track, **settings)

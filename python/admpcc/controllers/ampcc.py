@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from ..defaults import ETA_GT, MHE_SINGLE
+from ..defaults import ETA_GT, GRIP, MHE_SINGLE
 from .base import Action, MPCCLoop, Observation
 
 GRIPS = ("none", "map")
@@ -73,7 +73,7 @@ class AMPCCController(MPCCLoop):
     name = "a-mpcc"
 
     def __init__(self, track, *, mhe_T: int = MHE_SINGLE["T"], mhe_c: float = MHE_SINGLE["c"],
-                 mhe_sigma: float = MHE_SINGLE["sigma"], mhe_prior: str = "paper", grip: str = "none",
+                 mhe_sigma: float = MHE_SINGLE["sigma"], mhe_prior: str = "paper", grip: str = GRIP,
                  grip_settings=None, **settings):
         super().__init__(track, **settings)
         self.road = Road(self, mhe_T, mhe_c, mhe_sigma, mhe_prior, grip, grip_settings)

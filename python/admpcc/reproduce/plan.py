@@ -26,7 +26,8 @@ class RaceSpec:
     """One race of the plan: ``table`` (``I``, ``II`` or ``robust``), ``scenario`` (a built-in
     name or a TOML path), controller, solver, laps, ``zones`` ((start_m, end_m, mu), replacing
     the scenario's; ``None`` keeps them), ``variant`` (robustness only), ``model`` (PaIML model
-    folder, ``None``: the shipped one), ``log`` (write ``run.mcap`` and the race's plots)."""
+    folder, ``None``: the shipped one), ``log`` (write ``run.mcap`` and the race's plots), ``grip``
+    (``none``: the paper's adaptive controllers plan with the MHE's estimate alone)."""
 
     key: str
     table: str
@@ -38,6 +39,7 @@ class RaceSpec:
     variant: int | None = None
     model: str | None = None
     log: bool = True
+    grip: str = "none"
 
     def to_dict(self) -> dict:
         return asdict(self)
