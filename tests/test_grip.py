@@ -154,3 +154,32 @@ def test_a_race_with_the_map_logs_it_and_plots_it(tmp_path):
         assert abs(np.nanmedian(m.mean[cells]) - mu) < 0.1
     figures = race_plots(log, tmp_path)
     assert (tmp_path / "grip.png") in figures and (tmp_path / "grip.png").stat().st_size > 10_000
+
+
+def test_the_mpcc_keeps_the_lap_envelope_while_the_map_stays():
+    from test_mpcc import stadium_export
+
+    from admpcc.model import ReferencePath
+    from admpcc.mpcc import MPCC
+
+    ref = ReferencePath.from_export(stadium_export())
+    mpcc, belief = MPCC(ref), GripBelief(ref.length, VehicleParams())
+    for k in range(5):
+        belief.map.update(0.05 * k, 200.0, 0.6, 0.95)
+    eta = eta_from_mu(1.2)
+    x0, y0, phi0 = ref.pose(150.0)
+    x = [x0, y0, phi0, 15.0, 0, 0, 0]
+    mpcc.reset(x, 150.0)
+    guess = mpcc.plan_vector()
+    first = belief.stages(eta)
+    cached = mpcc.parameters(x, 150.0, (2, 800, 300), first, guess)
+    again = mpcc.parameters(x, 150.0, (2, 800, 300), belief.stages(eta), guess)
+    fresh = mpcc.parameters(x, 150.0, (2, 800, 300), lambda theta: first(theta), guess)  # no key
+    assert np.array_equal(cached, fresh) and np.array_equal(again, fresh)
+    version = belief.map.version
+    belief.map.update(0.3, 10.0, 1.2, 0.0)  # ageing alone: the values stay to 1e-3
+    assert belief.map.version == version
+    belief.map.update(0.35, 300.0, 0.7, 0.95)  # a sample elsewhere: not yet known, values stay
+    belief.map.update(0.4, 200.0, 0.9, 0.95)  # the known cell moves
+    assert belief.map.version > version
+    assert belief.stages(eta).envelope_key != first.envelope_key

@@ -56,6 +56,9 @@ class GripBelief:
             cautious = self.map.cautious(theta)
             return _scale(eta, np.where(cautious < below, cautious / mu, 1.0)[:, None])
 
+        # What the lap's envelope depends on, to the MPCC's resolution of 1e-3 (it keeps the
+        # envelope while this stays).
+        at.envelope_key = (id(self.map), self.map.version, round(float(mu), 3), round(float(eta[6]), 3))
         return at
 
 

@@ -78,6 +78,7 @@ class GripMap:
         self.time = 0.0
         self.samples = 0
         self._cautious = np.full(self.cells, np.inf)
+        self.version = getattr(self, "version", -1) + 1  # changes whenever the cautious values do
 
     def cell(self, theta) -> np.ndarray:
         """The cell index of each centre-line position ``theta`` (m, any lap)."""
@@ -131,7 +132,12 @@ class GripMap:
         lowest = value.copy()
         for shift in range(1, min(reach, self.cells // 2) + 1):
             lowest = np.minimum(lowest, np.minimum(np.roll(value, shift), np.roll(value, -shift)))
-        self._cautious = lowest
+        # To 1e-3, the resolution of the MPCC's envelope: ageing alone then rarely changes them,
+        # and a planner may keep what it computed from them while `version` stays.
+        lowest = np.round(lowest, 3)
+        if not np.array_equal(lowest, self._cautious):
+            self._cautious = lowest
+            self.version += 1
 
     def cautious(self, theta) -> np.ndarray:
         """The cautious peak friction at each ``theta`` (``inf`` where the map knows nothing),

@@ -138,6 +138,7 @@ class MPCC:
         self.limits = config.limits(self.params)
         self._model = build_model(self.params, config.dt, config.M)
         self._speed_profiles: dict[tuple[float, float], np.ndarray] = {}
+        self._function_envelope = (None, None)  # (envelope_key, envelope) of the last eta function
         self._stage_starts = np.arange(config.T_h + 1) * (NZ + NW)  # in the packed variables
         self._build()
         self.failures = 0
@@ -231,8 +232,14 @@ class MPCC:
     def _speed_limits(self, theta: np.ndarray, eta) -> np.ndarray:
         if not self.config.speed_rows:
             return np.full(theta.shape, self.config.v_max)
-        envelope = self.speed_envelope(eta(self.ref.theta) if callable(eta) else eta)
-        return self.ref.sample(envelope, theta)
+        if not callable(eta):
+            return self.ref.sample(self.speed_envelope(eta), theta)
+        # A function of theta may say what its lap's values depend on (``envelope_key``, e.g.
+        # admpcc.grip's): the envelope over the whole lap is then computed once per key.
+        key = getattr(eta, "envelope_key", None)
+        if key is None or key != self._function_envelope[0]:
+            self._function_envelope = (key, self.speed_envelope(eta(self.ref.theta)))
+        return self.ref.sample(self._function_envelope[1], theta)
 
     # -- warm start ---------------------------------------------------------------------------
     def reset(self, x0, theta0: float) -> None:
