@@ -13,6 +13,8 @@ import json
 import sys
 from pathlib import Path
 
+from .defaults import GRIPS, MHE_PRIORS
+
 
 def _cmd_bench(args) -> int:
     from . import _sim
@@ -151,7 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
     race.add_argument("--scale", type=float, help="track scale (overrides the scenario's)")
     race.add_argument("--laps", type=int, help="laps to drive (overrides the scenario's)")
     race.add_argument("--solver", choices=["ipopt", "fatrop"], help="MPCC solver (overrides the scenario's)")
-    race.add_argument("--grip", choices=["none", "map"],
+    race.add_argument("--grip", choices=GRIPS,
                       help="a-mpcc/ad-mpcc: plan with a friction map learned while driving (overrides the scenario's)")
     race.add_argument("--out", default="runs/latest", help="output folder (summary.json, run.mcap, plots)")
     race.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -179,7 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
     msub = mhe.add_subparsers(dest="mhe_cmd", required=True)
     check = msub.add_parser("check", help="identification cases of SPEC §4 on the Rust plant")
     check.add_argument("--json", action="store_true", help="print the result as JSON")
-    check.add_argument("--prior", choices=["paper", "identified"], default="paper",
+    check.add_argument("--prior", choices=[p for p in MHE_PRIORS if p != "map"], default="paper",
                        help="the MHE's prior centre: eta_gt (the paper's) or the last identified estimate")
     check.set_defaults(func=_cmd_mhe)
 

@@ -67,3 +67,11 @@ GRIP = "map"
 friction map learned while driving (:mod:`admpcc.grip`). It changed no lap on one surface and
 lapped at least as often as ``"none"`` on every multi-surface case measured (docs/sweeps/grip.md);
 ``"none"`` is the paper's controller, which ``admpcc reproduce`` races."""
+
+GRIPS = ("none", "map")
+"""The adaptive controllers' ``grip`` settings: plan every stage with the MHE's current estimate
+(``none``, the paper's), or lower each stage's to a friction map's cautious value where that
+stage is (``map``, :mod:`admpcc.grip`)."""
+
+MHE_PRIORS = ("paper", "identified", "map")
+"""Where the MHE's prior is centred (:mod:`admpcc.estimation.mhe`); ``map`` needs ``grip = "map"``."""

@@ -58,7 +58,7 @@ from pathlib import Path
 from typing import Any
 
 from . import tracks
-from .defaults import DT, GRIP, MHE_MULTI, MHE_SINGLE, Q0, SOLVER, SOLVERS, T_H
+from .defaults import DT, GRIP, GRIPS, MHE_MULTI, MHE_PRIORS, MHE_SINGLE, Q0, SOLVER, SOLVERS, T_H
 from .defaults import MU_GT as DEFAULT_MU
 from . import scenario_fields as fields
 from .scenario_fields import ScenarioError
@@ -93,7 +93,7 @@ class ControllerSettings:
     control steps between two predictions of ``q``; ``mu``, the peak friction whose ``eta(mu)``
     the fixed-``eta`` controllers (``mpcc``, ``diff-mpcc``) plan with (``None``: SPEC's
     ``eta_gt``, mu 1.2, the paper's choice); ``grip`` and ``grip_margin``, the adaptive
-    controllers' friction map (:data:`admpcc.controllers.ampcc.GRIPS`,
+    controllers' friction map (:data:`admpcc.defaults.GRIPS`,
     :attr:`admpcc.grip.GripSettings.margin`)."""
 
     solver: str = SOLVER
@@ -213,8 +213,8 @@ def _parse_controller(data: Any, where: str, base_dir: Path | None = None) -> Co
         message = f"must be a list of 3 numbers [q_c, q_l, q_v], got {q!r}"
         raise fields.fail(where, "controller.q", message)
     mhe = fields.table(where, "controller.mhe", table.get("mhe", {}), {"T", "c", "sigma", "prior"})
-    for key, value, allowed in (("grip", table.get("grip", default.grip), ("none", "map")),
-                                ("mhe.prior", mhe.get("prior", default.mhe.prior), ("paper", "identified", "map"))):
+    for key, value, allowed in (("grip", table.get("grip", default.grip), GRIPS),
+                                ("mhe.prior", mhe.get("prior", default.mhe.prior), MHE_PRIORS)):
         if value not in allowed:
             raise fields.fail(where, f"controller.{key}", f"must be one of {', '.join(allowed)}, got {value!r}")
     if mhe.get("prior") == "map" and table.get("grip") != "map":

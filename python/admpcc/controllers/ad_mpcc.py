@@ -4,36 +4,25 @@ from __future__ import annotations
 
 import time
 
-from ..defaults import GRIP, MHE_SINGLE
-from .ampcc import Road
-from .base import Action, MPCCLoop, Observation
+from .ampcc import AdaptiveLoop
+from .base import Action, Observation
 
 
-class ADMPCCController(MPCCLoop):
+class ADMPCCController(AdaptiveLoop):
     """AD-MPCC (paper §III): the MHE's ``eta`` (as :class:`AMPCCController`, with its ``grip``
-    and MHE settings) and ``q`` from PaIML at the current state under the ``eta`` believed at the
-    car (the authors' code used the nominal ``eta`` here). ``model`` and ``q_period`` as for
-    :class:`DiffMPCCController`."""
+    and MHE settings, :class:`AdaptiveLoop`) and ``q`` from PaIML at the current state under the
+    ``eta`` believed at the car (the authors' code used the nominal ``eta`` here). ``model`` and
+    ``q_period`` as for :class:`DiffMPCCController`."""
 
     name = "ad-mpcc"
 
-    def __init__(self, track, *, model=None, q_period: int = 1, mhe_T: int = MHE_SINGLE["T"],
-                 mhe_c: float = MHE_SINGLE["c"], mhe_sigma: float = MHE_SINGLE["sigma"],
-                 mhe_prior: str = "paper", grip: str = GRIP, grip_settings=None, **settings):
+    def __init__(self, track, *, model=None, q_period: int = 1, **settings):
         from ..paiml import PaIMLModel, WeightPredictor
 
         super().__init__(track, **settings)
-        self.road = Road(self, mhe_T, mhe_c, mhe_sigma, mhe_prior, grip, grip_settings)
-        self.mhe = self.road.mhe
         self.weights = WeightPredictor(PaIMLModel.load(model), q_period, self.params, self.mpcc.ref)
 
-    @property
-    def grip_map(self):
-        """The friction map (``grip == "map"``), else None."""
-        return self.road.grip_map
-
     def reset(self, obs: Observation) -> None:
-        self.road.reset()
         self.weights.reset()
         super().reset(obs)
 

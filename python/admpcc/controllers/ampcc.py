@@ -1,4 +1,5 @@
-"""A-MPCC: the MPCC with the road estimated by the MHE, fixed weights ``q``."""
+"""A-MPCC: the MPCC with the road estimated by the MHE, fixed weights ``q``; and what both
+adaptive controllers share (:class:`Road`, :class:`AdaptiveLoop`)."""
 
 from __future__ import annotations
 
@@ -6,13 +7,8 @@ import time
 
 import numpy as np
 
-from ..defaults import ETA_GT, GRIP, MHE_SINGLE
+from ..defaults import ETA_GT, GRIP, GRIPS, MHE_SINGLE
 from .base import Action, MPCCLoop, Observation
-
-GRIPS = ("none", "map")
-"""The adaptive controllers' ``grip`` setting: plan every stage with the MHE's current estimate
-(``none``, the paper's), or lower each stage's to a friction map's cautious value where that
-stage is (``map``, :mod:`admpcc.grip`)."""
 
 
 class Road:
@@ -36,10 +32,6 @@ class Road:
         self.belief = (GripBelief(loop.mpcc.ref.length, loop.params, grip_settings or GripSettings())
                        if grip == "map" else None)
 
-    @property
-    def grip_map(self):
-        return None if self.belief is None else self.belief.map
-
     def reset(self) -> None:
         """A new run: the MHE forgets its window; the map is kept (what the road was like is
         still worth knowing)."""
@@ -60,17 +52,12 @@ class Road:
         return here, plan
 
 
-class AMPCCController(MPCCLoop):
-    """A-MPCC: the MPCC solved with the MHE's ``eta``, fixed ``q``.
-
-    The MHE is fed each measured state with the input the plant applied since the previous one
-    (``Observation.u_prev``), then the MPCC solves with the fresh estimate. ``mhe_T``, ``mhe_c``,
+class AdaptiveLoop(MPCCLoop):
+    """The MPCC loop with a :class:`Road`: what A-MPCC and AD-MPCC share. ``mhe_T``, ``mhe_c``,
     ``mhe_sigma``, ``mhe_prior``: the MHE's window, forgetting factor, prior weight (SPEC §4) and
-    prior centre (:data:`admpcc.estimation.mhe.PRIORS`); ``grip``, ``grip_settings``: see
-    :data:`GRIPS` and :class:`admpcc.grip.GripSettings`; the other settings are :class:`MPCCLoop`'s.
-    """
-
-    name = "a-mpcc"
+    prior centre (:data:`admpcc.defaults.MHE_PRIORS`); ``grip``, ``grip_settings``: see
+    :data:`admpcc.defaults.GRIPS` and :class:`admpcc.grip.GripSettings`; the other settings are
+    :class:`MPCCLoop`'s."""
 
     def __init__(self, track, *, mhe_T: int = MHE_SINGLE["T"], mhe_c: float = MHE_SINGLE["c"],
                  mhe_sigma: float = MHE_SINGLE["sigma"], mhe_prior: str = "paper", grip: str = GRIP,
@@ -82,11 +69,22 @@ class AMPCCController(MPCCLoop):
     @property
     def grip_map(self):
         """The friction map (``grip == "map"``), else None."""
-        return self.road.grip_map
+        return None if self.road.belief is None else self.road.belief.map
 
     def reset(self, obs: Observation) -> None:
         self.road.reset()
         super().reset(obs)
+
+
+class AMPCCController(AdaptiveLoop):
+    """A-MPCC: the MPCC solved with the MHE's ``eta`` (lowered ahead by the friction map with
+    ``grip == "map"``), fixed ``q``; settings as :class:`AdaptiveLoop`'s.
+
+    The MHE is fed each measured state with the input the plant applied since the previous one
+    (``Observation.u_prev``), then the MPCC solves with the fresh estimate.
+    """
+
+    name = "a-mpcc"
 
     def act(self, obs: Observation) -> Action:
         t0 = time.perf_counter()

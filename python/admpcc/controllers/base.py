@@ -101,7 +101,8 @@ class MPCCLoop:
         res = self.mpcc.solve(obs.state, obs.theta, q, eta)
         t1 = time.perf_counter()
         timings = {**timings_ms, "mpcc": 1e3 * (t1 - t0), "total": 1e3 * (t1 - started)}
-        return Action(u=res.u0, eta=np.asarray(eta if eta_here is None else eta_here, dtype=float), q=np.asarray(q, dtype=float),
+        used = eta if eta_here is None else eta_here
+        return Action(u=res.u0, eta=np.asarray(used, dtype=float), q=np.asarray(q, dtype=float),
                       plan_xy=res.x_pred[:, :2], ref_xy=res.ref_xy, solver_ok=res.success, status=res.status,
                       timings_ms=timings, counts=counts or {})
 

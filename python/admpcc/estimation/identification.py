@@ -77,7 +77,7 @@ def ramp_ay(a_g: float, t_ramp: float = 0.5):
 
 def check(json: bool = False, prior: str = "paper") -> dict:
     """Runs the identification cases of SPEC §4 on the Rust plant with the MHE's ``prior``
-    centre (:data:`admpcc.estimation.mhe.PRIORS`); see the module docstring.
+    centre (:data:`admpcc.defaults.MHE_PRIORS`); see the module docstring.
 
     Returns the headline numbers, ``passed`` and one entry per case. With ``json`` a settle time
     that never came (``inf``) is written as ``None``, so the result is strict JSON.

@@ -76,15 +76,13 @@ from collections import deque
 import numpy as np
 
 from .. import _sim
-from ..defaults import DT, ETA_GT, M_MPCC, MHE_SINGLE
+from ..defaults import DT, ETA_GT, M_MPCC, MHE_PRIORS, MHE_SINGLE
 from ..model import NETA, VehicleParams, effective_peak_friction, tyre_friction
 
 D_BOUNDS = (0.4, 1.5)
 CA_BOUNDS_REL = (0.5, 1.5)
 # Indices into eta = [Dr, Cr, Br, Df, Cf, Bf, Ca].
 _D, _C, _B, _CA = (0, 3), (1, 4), (2, 5), 6
-PRIORS = ("paper", "identified", "map")
-"""Where the prior is centred (module docstring)."""
 
 
 def utilisation(x, eta, params: VehicleParams | None = None) -> float:
@@ -104,8 +102,8 @@ class MHE:
         if T < 2 or not 0.0 < c <= 1.0 or sigma < 0.0 or iters < 1:
             raise ValueError(f"need T >= 2, 0 < c <= 1, sigma >= 0, iters >= 1; "
                              f"got {T}, {c}, {sigma}, {iters}")
-        if prior not in PRIORS:
-            raise ValueError(f"unknown MHE prior {prior!r}; choose one of {', '.join(PRIORS)}")
+        if prior not in MHE_PRIORS:
+            raise ValueError(f"unknown MHE prior {prior!r}; choose one of {', '.join(MHE_PRIORS)}")
         self.prior, self.identified_utilisation = prior, float(identified_utilisation)
         self.params = params or VehicleParams()
         self.T, self.c, self.sigma, self.iters = int(T), float(c), float(sigma), int(iters)

@@ -3,9 +3,10 @@ cautious.
 
 Each stage of the MPCC's horizon (and each point of the viability envelope) is planned with the
 smaller of the MHE's current peak friction and the map's cautious value where that stage is
-(:meth:`GripMap.cautious`), where the map's is lower by more than ``GripSettings.tolerance``. The estimate is lowered by scaling both axles' ``D`` by the same
-factor and their ``B`` by its inverse, which keeps the cornering stiffness ``B C D`` that the
-MHE's parametrisation ties (:mod:`admpcc.estimation.mhe`).
+(:meth:`GripMap.cautious`), where the map's is lower by more than ``GripSettings.tolerance``.
+The estimate is lowered by scaling both axles' ``D`` by the same factor and their ``B`` by its
+inverse, which keeps the cornering stiffness ``B C D`` that the MHE's parametrisation ties
+(:mod:`admpcc.estimation.mhe`).
 """
 
 from __future__ import annotations

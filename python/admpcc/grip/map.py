@@ -68,6 +68,7 @@ class GripMap:
             raise ValueError(f"the lap length must be > 0, got {length_m!r}")
         self.length, self.settings = float(length_m), settings
         self.cells = max(1, int(math.ceil(self.length / settings.cell_m)))
+        self.version = -1  # changes whenever the cautious values do (reset counts as a change)
         self.reset()
 
     def reset(self) -> None:
@@ -78,7 +79,7 @@ class GripMap:
         self.time = 0.0
         self.samples = 0
         self._cautious = np.full(self.cells, np.inf)
-        self.version = getattr(self, "version", -1) + 1  # changes whenever the cautious values do
+        self.version += 1
 
     def cell(self, theta) -> np.ndarray:
         """The cell index of each centre-line position ``theta`` (m, any lap)."""

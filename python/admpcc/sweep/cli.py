@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+from ..defaults import GRIPS
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("sweep", help="the same race on many tracks: a table and a montage of the trajectories")
@@ -21,7 +23,7 @@ def add_parser(sub) -> None:
     p.add_argument("--zones-seed", type=int,
                    help="replace the scenario's surface zones by a seeded layout per track (1-3 zones, "
                         "admpcc.reproduce's robustness layouts; track k gets seed ZONES_SEED + k)")
-    p.add_argument("--grip", choices=["none", "map"], help="a-mpcc/ad-mpcc friction map (default: the scenario's)")
+    p.add_argument("--grip", choices=GRIPS, help="a-mpcc/ad-mpcc friction map (default: the scenario's)")
     p.add_argument("--executor", default="dask", help="dask (default: a local cluster) or serial")
     p.add_argument("--workers", type=int, help="local Dask workers (default: one per core)")
     p.add_argument("--scheduler", help="address of a running Dask scheduler")

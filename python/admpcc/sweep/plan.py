@@ -11,7 +11,7 @@ import re
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from ..defaults import SOLVERS
+from ..defaults import GRIPS, SOLVERS
 
 ALL = "all"
 """The ``--tracks`` value that means every track on the search path."""
@@ -27,7 +27,7 @@ class SweepSpec:
     folder of the learned controllers (None: the scenario's, else the shipped one); ``log``
     writes ``run.mcap`` (the montage is drawn from it); ``zones`` ((start_m, end_m, mu)) replace
     the scenario's surface zones where not None; ``grip`` the adaptive controllers' friction
-    map setting where not None (:data:`admpcc.controllers.ampcc.GRIPS`).
+    map setting where not None (:data:`admpcc.defaults.GRIPS`).
     """
 
     key: str
@@ -100,8 +100,6 @@ def plan_sweep(tracks, controller: str, scenario: str, solvers=(None,), scale: f
     base = load_scenario(scenario)
     if scenario not in BUILTIN_SCENARIOS:  # a file: found the same from any worker's folder
         scenario = str(Path(scenario).expanduser().resolve())
-    from ..controllers.ampcc import GRIPS
-
     if grip is not None and grip not in GRIPS:
         raise ValueError(f"unknown grip {grip!r}; choose one of {', '.join(GRIPS)}")
     solvers = [s or base.controller.solver for s in solvers]
