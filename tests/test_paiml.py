@@ -150,3 +150,44 @@ def test_a_preview_model_round_trips_and_its_online_features_are_the_training_on
         eta = np.array([r[f"eta_{n}"] for n in ("Dr", "Cr", "Br", "Df", "Cf", "Bf", "Ca")])
         assert np.array_equal(online.features(x, r["theta"], eta), trained)
     assert np.all(np.isfinite(online(x, r["theta"], eta)))
+
+
+def test_a_theta_model_is_refused_on_another_track_and_the_default_follows_the_track(
+        small_labels, model_dir, kart, oschersleben):
+    from admpcc.paiml import ANY_TRACK_MODEL, PAPER_MODEL, model_for_track
+
+    kart_ref, osch_ref = _ref(kart.export()), _ref(oschersleben.export())
+    own = PaIMLModel.load(model_dir)  # the paper's features, trained on the kart's labels
+    assert own.sidecar["track"]["name"] == "kart"
+    assert WeightPredictor(own, ref=kart_ref).model is own
+    for model in (own, str(model_dir)):
+        with pytest.raises(ModelError, match=r"theta means nothing here.*any-track model.*admpcc paiml train"):
+            WeightPredictor(model, ref=osch_ref)
+    # The same centre line at another scale is another track.
+    from admpcc import Track
+    from conftest import REPO
+
+    big = Track.from_csv(REPO / "tracks" / "kart.csv", scale=1.1)
+    with pytest.raises(ModelError, match="theta means nothing here"):
+        WeightPredictor(own, ref=_ref(big.export()))
+    assert model_for_track(osch_ref).folder == PAPER_MODEL
+    assert model_for_track(kart_ref).folder == ANY_TRACK_MODEL
+    assert model_for_track(kart_ref).sidecar["feature_set"] == "preview"
+
+
+def test_paper_features_train_on_one_track_only(small_labels, tmp_path):
+    from pathlib import Path
+
+    paper = Path(__file__).resolve().parents[1] / "data" / "labels" / "paper"
+    with pytest.raises(ValueError, match="another place on each track.*--features preview"):
+        train([small_labels, paper], tmp_path / "m", trees=2, depth=2, include_invalid=True)
+
+
+def test_a_theta_model_without_its_track_is_refused(model_dir, tmp_path):
+    bad = tmp_path / "bad"
+    shutil.copytree(model_dir, bad)
+    sidecar = json.loads((bad / "paiml.json").read_text())
+    del sidecar["track"]
+    (bad / "paiml.json").write_text(json.dumps(sidecar))
+    with pytest.raises(ModelError, match="names no track"):
+        PaIMLModel.load(bad)

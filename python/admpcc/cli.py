@@ -146,7 +146,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     race = sub.add_parser("race", help="closed-loop race of one controller on a scenario")
     race.add_argument("--controller", default="mpcc", choices=["mpcc", "a-mpcc", "diff-mpcc", "ad-mpcc"])
-    race.add_argument("--model", help="PaIML model folder of diff-mpcc and ad-mpcc (default: the shipped one)")
+    race.add_argument("--model", help="PaIML model folder of diff-mpcc and ad-mpcc (default: the paper model "
+                      "on its track, the any-track model elsewhere)")
     race.add_argument("--scenario", default="quick", help="built-in name (quick, kart-multi, single-surface, "
                       "multi-surface, multi-surface-10) or a TOML file")
     race.add_argument("--track", help="track name or CSV path (overrides the scenario's)")

@@ -62,7 +62,8 @@ class RaceRecorder:
 
 def summarize(scenario: Scenario, controller_name: str, sim: Sim, surface: SurfaceMap,
               rec: RaceRecorder, params: VehicleParams) -> dict:
-    """The metrics of SPEC §6 with exactly the keys of ``summary.json``."""
+    """The metrics of SPEC §6 with the keys of ``summary.json`` (:func:`run_race` adds the learned
+    controllers' ``paiml_model``, the folder of the model they used)."""
     rows = rec.rows
     vx = np.array([r["info"]["state"][3] for r in rows])
     offset = np.abs([r["info"]["lateral_offset"] for r in rows])
@@ -135,6 +136,9 @@ def run_race(scenario: Scenario, controller_name: str = "mpcc", *, progress: boo
     try:
         _drive(scenario, controller, sim, rec, f"{controller_name} on {scenario.name}", progress, on_step, log)
         summary = summarize(scenario, controller_name, sim, surface, rec, params)
+        weights = getattr(controller, "weights", None)  # the learned controllers' PaIML
+        if weights is not None:
+            summary["paiml_model"] = weights.model.label
         if log is not None:
             log.finish(summary)
     finally:
@@ -210,6 +214,8 @@ def format_summary(s: dict) -> str:
         lines += textwrap.wrap(s["crash_reason"], 100, initial_indent=f"{'crash reason':<18}",
                                subsequent_indent=" " * 18)
     lines += [f"{k.replace('_', ' '):<17} {v} of {s['steps']} steps" for k, v in s.get("counts", {}).items()]
+    if s.get("paiml_model"):
+        lines.append(f"paiml model       {s['paiml_model']}")
     for z in s["surface_zones"]:
         lines.append(f"zone {z['start_m']:.0f}-{z['end_m']:.0f} m   mu {z['mu_true']:.2f}, controller's estimate "
                      f"{num(z['mu_est_mean'])}")

@@ -32,7 +32,8 @@ A custom scenario is a TOML file; every key is optional except ``track``::
     solver = "ipopt"        # or "fatrop" (default: admpcc.defaults.SOLVER)
     T_h = 20                # MPCC horizon, stages
     q = [2.0, 800.0, 300.0]  # q_c, q_l, q_v (default: admpcc.defaults.Q0)
-    model = "models/mine"   # PaIML model folder of diff-mpcc and ad-mpcc (default: the shipped one)
+    model = "models/mine"   # PaIML model folder of diff-mpcc and ad-mpcc (default: the paper model
+                            # on its track, the any-track model elsewhere)
     q_period = 1            # control steps between two predictions of q
     mu = 0.7                # peak friction mpcc and diff-mpcc plan with (default: eta_gt's 1.2)
     grip = "map"            # a-mpcc, ad-mpcc: a friction map (admpcc.grip, default) or "none" (the paper's)
@@ -89,10 +90,11 @@ class MheSettings:
 class ControllerSettings:
     """MPCC solver (``ipopt`` or ``fatrop``), horizon ``T_h`` (stages), ``q = (q_c, q_l, q_v)``
     (the fixed weights of ``mpcc`` and ``a-mpcc``), the MHE's settings, and for the learned
-    controllers the PaIML ``model`` folder (``None``: the shipped one) and ``q_period``, the
-    control steps between two predictions of ``q``; ``mu``, the peak friction whose ``eta(mu)``
-    the fixed-``eta`` controllers (``mpcc``, ``diff-mpcc``) plan with (``None``: SPEC's
-    ``eta_gt``, mu 1.2, the paper's choice); ``grip`` and ``grip_margin``, the adaptive
+    controllers the PaIML ``model`` folder (``None``: the track's shipped one,
+    :func:`admpcc.paiml.model_for_track`) and ``q_period``, the control steps between two
+    predictions of ``q``; ``mu``, the peak friction whose ``eta(mu)`` the fixed-``eta``
+    controllers (``mpcc``, ``diff-mpcc``) plan with (``None``: SPEC's ``eta_gt``, mu 1.2, the
+    paper's choice); ``grip`` and ``grip_margin``, the adaptive
     controllers' friction map (:data:`admpcc.defaults.GRIPS`,
     :attr:`admpcc.grip.GripSettings.margin`)."""
 

@@ -17,10 +17,10 @@ class ADMPCCController(AdaptiveLoop):
     name = "ad-mpcc"
 
     def __init__(self, track, *, model=None, q_period: int = 1, **settings):
-        from ..paiml import PaIMLModel, WeightPredictor
+        from ..paiml import WeightPredictor
 
         super().__init__(track, **settings)
-        self.weights = WeightPredictor(PaIMLModel.load(model), q_period, self.params, self.mpcc.ref)
+        self.weights = WeightPredictor(model, q_period, self.params, self.mpcc.ref)
 
     def reset(self, obs: Observation) -> None:
         self.weights.reset()

@@ -12,18 +12,18 @@ from .base import Action, MPCCLoop, Observation
 
 class DiffMPCCController(MPCCLoop):
     """Diff-MPCC (paper §III): ``eta_gt``, and ``q`` from PaIML at the current state under
-    ``eta_gt``. ``model``: a model folder (default: the shipped one, :mod:`admpcc.paiml`);
+    ``eta_gt``. ``model``: a model folder (default: the track's, :func:`admpcc.paiml.model_for_track`);
     ``q_period``: control steps between two predictions of ``q`` (default 1: every step); the
     other settings are :class:`MPCCLoop`'s."""
 
     name = "diff-mpcc"
 
     def __init__(self, track, *, model=None, q_period: int = 1, eta=None, **settings):
-        from ..paiml import PaIMLModel, WeightPredictor
+        from ..paiml import WeightPredictor
 
         super().__init__(track, **settings)
         self.eta = np.asarray(ETA_GT if eta is None else eta, dtype=float)
-        self.weights = WeightPredictor(PaIMLModel.load(model), q_period, self.params, self.mpcc.ref)
+        self.weights = WeightPredictor(model, q_period, self.params, self.mpcc.ref)
 
     def reset(self, obs: Observation) -> None:
         self.weights.reset()

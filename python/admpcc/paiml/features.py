@@ -6,7 +6,8 @@ force over axle load, SPEC §1) at the current state under the ``eta`` the contr
 (``eta_gt`` for Diff-MPCC, the MHE's estimate for AD-MPCC), the body-frame velocities (m/s) and
 the progress along the lap (m). The authors' code used the nominal ``eta`` in both controllers and
 swapped ``D_f`` and ``D_r`` between training and use; here the order is that of this tuple
-everywhere. ``theta`` ties a model to the one track it was trained on.
+everywhere. ``theta`` ties a model to the one track it was trained on: such a model's sidecar keeps that
+track's :func:`track_identity`, and it is refused on any other (:mod:`.online`).
 
 ``preview``: what the car and the road ahead look like, the same on any track and wherever its lap
 starts: the utilisations and velocities as above, the lateral offset from the centre line ``e_c``
@@ -37,6 +38,30 @@ CORNER_CAP_M = 150.0
 PREVIEW_FEATURES = ("mu_r", "mu_f", "vx", "vy", "e_c", "dpsi",
                     *(f"ay_{t:g}s" for t in PREVIEW_TIMES_S), "corner_m")
 """Names of the ``preview`` features, in the order of :meth:`RoadPreview.features`."""
+
+
+TRACK_BOUND = frozenset({"paper"})
+"""Feature sets whose values mean something on the training track only (they include ``theta``)."""
+
+TRACK_POINTS = 64
+"""Centre-line points that identify a track, at equal ``theta`` steps from its start."""
+TRACK_TOLERANCE_M = 0.05
+"""Two centre lines are one track where their lengths and points differ by less than this, m."""
+
+
+def track_identity(ref) -> dict:
+    """What ``theta`` means on the centre line ``ref``: its length (m) and :data:`TRACK_POINTS`
+    points from its start (a rescaled, reversed or restarted lap has others)."""
+    theta = np.arange(TRACK_POINTS) * ref.length / TRACK_POINTS
+    x, y, *_ = ref.evaluate(theta)
+    return {"length_m": round(float(ref.length), 3), "points": np.round(np.column_stack([x, y]), 3).tolist()}
+
+
+def same_track(a: dict, b: dict) -> bool:
+    """Whether two :func:`track_identity` are one track, within :data:`TRACK_TOLERANCE_M`."""
+    pa, pb = np.asarray(a["points"], dtype=float), np.asarray(b["points"], dtype=float)
+    return (abs(a["length_m"] - b["length_m"]) < TRACK_TOLERANCE_M and pa.shape == pb.shape
+            and bool(np.all(np.abs(pa - pb) < TRACK_TOLERANCE_M)))
 
 
 def paper_features(x, theta: float, eta, params=None) -> np.ndarray:

@@ -4,7 +4,8 @@
 pickle); ``MODEL_DIR/paiml.json`` names the feature set and its order, the target transform
 (``log``: each booster predicts ``log q``), the box ``Q`` the predictions are clipped to, the
 training ranges of the features (online features outside them are clamped to them and counted),
-the xgboost version, the label sets it was trained on and its validation metrics. Loading checks
+the xgboost version, the label sets it was trained on, for a feature set with ``theta`` the track
+(:func:`admpcc.paiml.features.track_identity`), and its validation metrics. Loading checks
 the sidecar and refuses a model whose feature order, transform or xgboost major version differ
 from what this code computes.
 
@@ -21,15 +22,20 @@ from pathlib import Path
 import numpy as np
 
 from ..defaults import Q_HIGH, Q_LOW
-from .features import FEATURE_SETS
+from .features import FEATURE_SETS, TRACK_BOUND
 from .trees import TreeEnsemble
 
 FORMAT = "admpcc paiml 1"
 SIDECAR = "paiml.json"
 WEIGHTS = ("q_c", "q_l", "q_v")
 TRANSFORM = "log"
-DEFAULT_MODEL = Path(__file__).resolve().parents[1] / "data" / "models" / "paper"
-"""The model shipped with the package: trained by ``admpcc paiml train`` on ``data/labels/paper``."""
+MODELS = Path(__file__).resolve().parents[1] / "data" / "models"
+PAPER_MODEL = MODELS / "paper"
+"""The paper's model, shipped with the package: its features, trained by ``admpcc paiml train`` on
+``data/labels/paper`` (the paper's track only)."""
+ANY_TRACK_MODEL = MODELS / "any-track"
+"""The any-track model, shipped with the package: the road-ahead features (``preview``), trained on
+the label sets of several circuits (its sidecar lists them)."""
 
 # OpenMP's threads spin while waiting: training and batch predictions on one passive thread.
 os.environ.setdefault("OMP_WAIT_POLICY", "passive")
@@ -48,8 +54,9 @@ def xgboost_version() -> str:
 class PaIMLModel:
     """The three boosters and the sidecar of a model (module docstring)."""
 
-    def __init__(self, boosters: list, sidecar: dict):
+    def __init__(self, boosters: list, sidecar: dict, folder=None):
         self.boosters, self.sidecar = boosters, sidecar
+        self.folder = None if folder is None else Path(folder)
         self.features = tuple(sidecar["features"])
         ranges = np.asarray(sidecar["feature_ranges"], dtype=float)
         self.lo, self.hi = ranges[:, 0], ranges[:, 1]
@@ -62,10 +69,10 @@ class PaIMLModel:
 
     @classmethod
     def load(cls, folder=None) -> "PaIMLModel":
-        """The model in ``folder`` (default: the shipped one), its sidecar checked."""
+        """The model in ``folder`` (default: the paper's, :data:`PAPER_MODEL`), its sidecar checked."""
         import xgboost
 
-        folder = Path(folder) if folder is not None else DEFAULT_MODEL
+        folder = Path(folder) if folder is not None else PAPER_MODEL
         path = folder / SIDECAR
         if not path.is_file():
             raise ModelError(f"{folder}: not a PaIML model (no {SIDECAR}; train one with `admpcc paiml train`)")
@@ -82,10 +89,17 @@ class PaIMLModel:
             except xgboost.core.XGBoostError as e:
                 raise ModelError(f"{folder / f'{name}.ubj'}: cannot load ({str(e).splitlines()[0]})") from None
             boosters.append(booster)
-        return cls(boosters, sidecar)
+        return cls(boosters, sidecar, folder)
+
+    @property
+    def label(self) -> str:
+        """The model's folder, as messages and summaries name it (a shipped one by its name)."""
+        if self.folder is None:
+            return "(a model in memory)"
+        return f"{self.folder.name} (shipped)" if self.folder.parent == MODELS else str(self.folder)
 
     def save(self, folder) -> Path:
-        folder = Path(folder)
+        folder = self.folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         for name, booster in zip(WEIGHTS, self.boosters):
             booster.save_model(str(folder / f"{name}.ubj"))
@@ -132,6 +146,10 @@ def check_sidecar(sidecar: dict, where: str) -> None:
                          f"{xgboost_version()}: retrain it with `admpcc paiml train`")
     if len(sidecar.get("feature_ranges", [])) != len(sidecar["features"]) or len(sidecar.get("box", [])) != 2:
         raise ModelError(f"{where}: feature_ranges or box missing")
+    track = sidecar.get("track")
+    if fs in TRACK_BOUND and not (isinstance(track, dict) and {"name", "length_m", "points"} <= set(track)):
+        raise ModelError(f"{where}: the {fs!r} features include theta but the sidecar names no track "
+                         f"(retrain it with `admpcc paiml train`)")
 
 
 def default_box() -> list:

@@ -18,7 +18,8 @@ def add_parser(sub) -> None:
     r.add_argument("--workers", type=int, help="local Dask workers (default: one per core)")
     r.add_argument("--scheduler", help="address of a running Dask scheduler")
     r.add_argument("--slurm", help="TOML file with a [slurm] table")
-    r.add_argument("--model", help="PaIML model folder (default: the shipped one)")
+    r.add_argument("--model", help="PaIML model folder (default: the paper model "
+                   "on its track, the any-track model elsewhere)")
     r.add_argument("--multi", default="multi-surface",
                    help="scenario of Table II and the robustness layouts (built-in name or TOML file; its laps "
                         "are Table II's: multi-surface-10 for 10 laps)")

@@ -26,7 +26,7 @@ class RaceSpec:
     """One race of the plan: ``table`` (``I``, ``II`` or ``robust``), ``scenario`` (a built-in
     name or a TOML path), controller, solver, laps, ``zones`` ((start_m, end_m, mu), replacing
     the scenario's; ``None`` keeps them), ``variant`` (robustness only), ``model`` (PaIML model
-    folder, ``None``: the shipped one), ``log`` (write ``run.mcap`` and the race's plots), ``grip``
+    folder, ``None``: the track's shipped one), ``log`` (write ``run.mcap`` and the race's plots), ``grip``
     (``none``: the paper's adaptive controllers plan with the MHE's estimate alone)."""
 
     key: str

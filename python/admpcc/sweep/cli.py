@@ -19,7 +19,8 @@ def add_parser(sub) -> None:
     p.add_argument("--scale", type=float, help="track scale (default: the scenario's)")
     p.add_argument("--laps", type=int, help="laps per race (default: the scenario's)")
     p.add_argument("--solver", choices=["fatrop", "ipopt", "both"], help="MPCC solver (default: the scenario's)")
-    p.add_argument("--model", help="PaIML model folder of diff-mpcc and ad-mpcc (default: the shipped one)")
+    p.add_argument("--model", help="PaIML model folder of diff-mpcc and ad-mpcc (default: the paper model "
+                   "on its track, the any-track model elsewhere)")
     p.add_argument("--zones-seed", type=int,
                    help="replace the scenario's surface zones by a seeded layout per track (1-3 zones, "
                         "admpcc.reproduce's robustness layouts; track k gets seed ZONES_SEED + k)")

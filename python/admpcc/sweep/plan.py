@@ -24,7 +24,7 @@ class SweepSpec:
     ``key`` names its folder ``OUT/runs/KEY``; ``track`` is the name as given (or a CSV path) and
     ``track_path`` the file it resolved to; ``scenario`` a built-in name or an absolute TOML path;
     ``scale`` and ``laps`` replace the scenario's where not None; ``model`` is the PaIML model
-    folder of the learned controllers (None: the scenario's, else the shipped one); ``log``
+    folder of the learned controllers (None: the scenario's, else the track's shipped one); ``log``
     writes ``run.mcap`` (the montage is drawn from it); ``zones`` ((start_m, end_m, mu)) replace
     the scenario's surface zones where not None; ``grip`` the adaptive controllers' friction
     map setting where not None (:data:`admpcc.defaults.GRIPS`).
