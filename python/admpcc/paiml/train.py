@@ -171,10 +171,10 @@ def format_metrics(sidecar: dict) -> str:
     m = sidecar["metrics"]
     lines = [f"{sidecar['training']['rows']} labels, {sidecar['training']['trees']} trees of depth "
              f"{sidecar['training']['depth']}; RMSE of log q (R²)",
-             f"{'held out':<22}" + "".join(f"{w:>18}" for w in WEIGHTS)]
+             f"{'held out':<26}" + "".join(f"{w:>18}" for w in WEIGHTS)]
 
     def row(name, scores):
-        return f"{name:<22}" + "".join(f"{scores[w]['rmse_log']:>10.4f} ({scores[w]['r2']:5.2f})" for w in WEIGHTS)
+        return f"{name:<26}" + "".join(f"{scores[w]['rmse_log']:>10.4f} ({scores[w]['r2']:5.2f})" for w in WEIGHTS)
 
     for mu, s in m["leave_one_friction_out"].items():
         lines.append(row(f"mu {mu} ({s['rows']} rows)", s))
