@@ -15,11 +15,14 @@ from .rollout import DiffMPCC
 
 PAPER_TRACK = "Oschersleben"  # x 0.25, half width 4 m (SPEC §6)
 # Relative steps of the finite differences. P_j is solved to |r| ~ 1e-6 where active soft rows
-# put its rounding level (admpcc.smoothed), which spoils steps of 1e-4 on z (errors up to
-# 30 % seen); at 1e-3 the truncation error is about 1e-6. l(q) is only piecewise smooth (a
-# stage of 100 may change branch), so its difference uses 1e-4 and is trusted only where the
-# one with 1e-3 agrees with it to 1e-3 (FD_AGREE).
-FD_STEP = 1e-3
+# put its rounding level (admpcc.smoothed): a difference of z carries that noise over the step,
+# the truncation error grows as the step squared, and which dominates depends on the column (the
+# noise on q_c's, whose dz is small: 2.6e-3, 9.4e-4, 2.8e-4, 8.6e-5, 2.0e-5 at steps 1e-4 ..
+# 1e-2 at one paper-track state; the truncation on q_l's: 1e-6 at 1e-3, 1e-4 at 1e-2). So dz/dq
+# is compared with each of FD_STEPS and a column's error is its smallest. l(q) is only piecewise
+# smooth (a stage of 100 may change branch), so its difference uses 1e-4 and is trusted only
+# where the one with 1e-3 agrees with it to 1e-3 (FD_AGREE).
+FD_STEPS = (1e-3, 3e-3, 1e-2)
 FD_STEP_LOSS = 1e-4
 FD_AGREE = 1e-3
 
@@ -85,17 +88,20 @@ def _check_state(diff: DiffMPCC, x, theta, eta, H: int) -> dict:
     sol = diff.smoothed.solve(x, theta, q, eta, centre, **start, **tight)
     sens = 0.0
     for j in range(3):
-        h = FD_STEP * q[j]
-        zs = [diff.smoothed.solve(x, theta, q + s * h * np.eye(3)[j], eta, centre, start=sol.z,
-                                  lam=sol.lam, beta=sol.beta, sensitivities=False, **tight).z
-              for s in (1, -1)]
-        sens = max(sens, _rel(sol.dz[:, j], (zs[0] - zs[1]) / (2 * h)))
+        errs = []
+        for step in FD_STEPS:
+            h = step * q[j]
+            zs = [diff.smoothed.solve(x, theta, q + s * h * np.eye(3)[j], eta, centre, start=sol.z,
+                                      lam=sol.lam, beta=sol.beta, sensitivities=False, **tight).z
+                  for s in (1, -1)]
+            errs.append(_rel(sol.dz[:, j], (zs[0] - zs[1]) / (2 * h)))
+        sens = max(sens, min(errs))
     first = diff.rollout(x, theta, eta, q, H, **tight)
     again = dict(centres=first.solutions, predict=first, **tight)
     total = diff.rollout(x, theta, eta, q, H, **again)
     trunc = diff.rollout(x, theta, eta, q, H, truncated=True, **again)
     fds = np.zeros((2, 3))
-    for k, step in enumerate((FD_STEP_LOSS, FD_STEP)):
+    for k, step in enumerate((FD_STEP_LOSS, FD_STEPS[0])):
         for j in range(3):
             h = step * q[j]
             loss = [diff.rollout(x, theta, eta, q + s * h * np.eye(3)[j], H, gradient=False,
@@ -104,7 +110,7 @@ def _check_state(diff: DiffMPCC, x, theta, eta, H: int) -> dict:
     fd = fds[0]
     if _rel(fds[1], fd) > FD_AGREE:
         raise NotSmooth(f"l(q) not smooth at the difference scale: steps {FD_STEP_LOSS:g} and "
-                        f"{FD_STEP:g} differ by {_rel(fds[1], fd):.1e} (gradient error against "
+                        f"{FD_STEPS[0]:g} differ by {_rel(fds[1], fd):.1e} (gradient error against "
                         f"them {_rel(total.grad, fd):.1e}, {_rel(total.grad, fds[1]):.1e})")
     return {"theta": float(theta), "vx": float(x[3]), "sensitivity_rel_err": sens,
             "closed_loop_rel_err": _rel(total.grad, fd), "truncated_rel_err": _rel(trunc.grad, fd),
@@ -116,8 +122,8 @@ def check(json: bool = False, mus=(0.8, 1.2), n_states: int = 5, H: int = H_DEFA
     """Finite-difference checks at ``n_states`` states per friction along a lap (SPEC §5).
 
     (a) ``dz/dq`` of one ``P_j`` solve (at the MPCC's solution as centre) against central
-    differences of its solution, ``h = FD_STEP q`` (relative error: largest deviation over the
-    largest FD entry, per column of ``q``); (b) the closed loop's total ``dl/dq`` (centres: the
+    differences of its solution, ``h = step q`` for each step of ``FD_STEPS`` (relative error:
+    largest deviation over the largest FD entry, per column of ``q`` the smallest over the steps); (b) the closed loop's total ``dl/dq`` (centres: the
     first rollout's ``P_j`` solutions, held fixed) against central differences of ``l``,
     ``h = FD_STEP_LOSS q`` (see ``FD_AGREE``); the truncated form's error beside it. The states
     are the first ``n_states`` of ``2 n_states`` spread over a lap where every ``P_j`` solve
