@@ -83,6 +83,7 @@ D_BOUNDS = (0.4, 1.5)
 CA_BOUNDS_REL = (0.5, 1.5)
 # Indices into eta = [Dr, Cr, Br, Df, Cf, Bf, Ca].
 _D, _C, _B, _CA = (0, 3), (1, 4), (2, 5), 6
+_D_IDX, _C_IDX, _B_IDX, _AXLES = np.array(_D), np.array(_C), np.array(_B), np.arange(2)
 
 
 def utilisation(x, eta, params: VehicleParams | None = None) -> float:
@@ -111,6 +112,8 @@ class MHE:
         self.eta_gt = np.asarray(eta_gt, dtype=float).copy()
         self._c_axle = self.eta_gt[list(_C)]
         self._bcd = self.eta_gt[list(_B)] * self._c_axle * self.eta_gt[list(_D)]
+        self._eta_c = np.zeros(NETA)  # eta_of's template: the fixed C of both axles
+        self._eta_c[_C_IDX] = self._c_axle
         self.p_gt = self.eta_gt[[0, 3, 6]].copy()
         self.lo = np.array([D_BOUNDS[0], D_BOUNDS[0], CA_BOUNDS_REL[0] * self.p_gt[2]])
         self.hi = np.array([D_BOUNDS[1], D_BOUNDS[1], CA_BOUNDS_REL[1] * self.p_gt[2]])
@@ -125,19 +128,16 @@ class MHE:
 
     def eta_of(self, p) -> np.ndarray:
         """Full ``eta`` of reduced ``p = [D_r, D_f, Ca]`` (``C`` fixed, ``B C D`` kept)."""
-        d = np.array([p[0], p[1]])
-        eta = np.empty(NETA)
-        eta[list(_D)] = d
-        eta[list(_C)] = self._c_axle
-        eta[list(_B)] = self._bcd / (self._c_axle * d)
+        eta = self._eta_c.copy()
+        eta[_D_IDX] = p[:2]
+        eta[_B_IDX] = self._bcd / (self._c_axle * eta[_D_IDX])
         eta[_CA] = p[2]
         return eta
 
     def _deta_dp(self, eta: np.ndarray) -> np.ndarray:
-        j = np.zeros((7, 3))
-        for col, (i_d, i_b) in enumerate(zip(_D, _B)):
-            j[i_d, col] = 1.0
-            j[i_b, col] = -eta[i_b] / eta[i_d]  # B = const / (C D)
+        j = np.zeros((NETA, 3))
+        j[_D_IDX, _AXLES] = 1.0
+        j[_B_IDX, _AXLES] = -eta[_B_IDX] / eta[_D_IDX]  # B = const / (C D)
         j[_CA, 2] = 1.0
         return j
 
@@ -223,16 +223,19 @@ class MHE:
             g, _, _, dg_deta = _sim.step_jacobians(X, U, eta, self.dt, self.substeps, self.params)
         except ValueError:
             return math.inf, None, None
-        ok = np.all(np.isfinite(g), axis=1) & np.all(np.isfinite(dg_deta), axis=(1, 2))
+        ok = np.isfinite(g).all(axis=1) & np.isfinite(dg_deta).reshape(len(g), -1).all(axis=1)
         if not ok.any():  # without data the prior alone would drag the estimate back: keep it
             return math.inf, None, None
-        sw = np.sqrt(np.where(ok, w, 0.0))[:, None]
-        r_data = (np.where(ok[:, None], dX - g, 0.0) / self.state_scale) * sw
-        j_data = np.einsum("nse,ep->nsp", np.where(ok[:, None, None], dg_deta, 0.0), self._deta_dp(eta))
-        j_data *= -sw[:, :, None] / self.state_scale[None, :, None]
+        if not ok.all():  # a non-finite transition weighs nothing (its residual and rows zero)
+            w, g = np.where(ok, w, 0.0), np.where(ok[:, None], g, dX)
+            dg_deta = np.where(ok[:, None, None], dg_deta, 0.0)
+        sw = np.sqrt(w)[:, None] / self.state_scale
+        deta = self._deta_dp(eta)
+        r_data = (dX - g) * sw
+        j_data = (dg_deta @ deta) * -sw[:, :, None]
         ps = math.sqrt(self.sigma / 2.0)
         r_prior = ps * (eta - self._centre) / self.eta_gt
-        j_prior = ps * self._deta_dp(eta) / self.eta_gt[:, None]
+        j_prior = ps * deta / self.eta_gt[:, None]
         r = np.concatenate([r_data.ravel(), r_prior])
         j = np.concatenate([j_data.reshape(-1, 3), j_prior])
         return float(r @ r), r, j
@@ -241,18 +244,17 @@ class MHE:
         """Damped, box-projected Gauss-Newton step from ``p`` (free variables: not blocked at a bound)."""
         grad = j.T @ r
         h = j.T @ j
-        blocked = ((p <= self.lo) & (grad > 0)) | ((p >= self.hi) & (grad < 0))
-        free = ~blocked
+        free = ~(((p <= self.lo) & (grad > 0)) | ((p >= self.hi) & (grad < 0)))
         step = np.zeros(3)
         if free.any():
-            hf = h[np.ix_(free, free)]
-            hf = hf + self._lam * np.diag(np.diag(hf) + 1e-12)
+            hf = h if free.all() else h[free][:, free]
+            hf.flat[:: hf.shape[0] + 1] += self._lam * (hf.diagonal() + 1e-12)
             try:
                 step[free] = np.linalg.solve(hf, -grad[free])
             except np.linalg.LinAlgError:
                 return p
         cand = np.clip(p + step, self.lo, self.hi)
-        return cand if np.all(np.isfinite(cand)) else p
+        return cand if np.isfinite(cand).all() else p
 
     def _solve(self) -> None:
         X = np.array([t[1] for t in self._window])
