@@ -123,8 +123,9 @@ def check(json: bool = False, mus=(0.8, 1.2), n_states: int = 5, H: int = H_DEFA
 
     (a) ``dz/dq`` of one ``P_j`` solve (at the MPCC's solution as centre) against central
     differences of its solution, ``h = step q`` for each step of ``FD_STEPS`` (relative error:
-    largest deviation over the largest FD entry, per column of ``q`` the smallest over the steps); (b) the closed loop's total ``dl/dq`` (centres: the
-    first rollout's ``P_j`` solutions, held fixed) against central differences of ``l``,
+    largest deviation over the largest FD entry, per column of ``q`` the smallest over the
+    steps); (b) the closed loop's total ``dl/dq`` (centres: the first rollout's ``P_j``
+    solutions, held fixed) against central differences of ``l``,
     ``h = FD_STEP_LOSS q`` (see ``FD_AGREE``); the truncated form's error beside it. The states
     are the first ``n_states`` of ``2 n_states`` spread over a lap where every ``P_j`` solve
     succeeds and ``l(q)`` is smooth at the difference scale; the others are listed under

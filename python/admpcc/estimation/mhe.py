@@ -110,8 +110,8 @@ class MHE:
         self.T, self.c, self.sigma, self.iters = int(T), float(c), float(sigma), int(iters)
         self.dt, self.substeps, self.v_min = float(dt), int(substeps), float(v_min)
         self.eta_gt = np.asarray(eta_gt, dtype=float).copy()
-        self._c_axle = self.eta_gt[list(_C)]
-        self._bcd = self.eta_gt[list(_B)] * self._c_axle * self.eta_gt[list(_D)]
+        self._c_axle = self.eta_gt[_C_IDX]
+        self._bcd = self.eta_gt[_B_IDX] * self._c_axle * self.eta_gt[_D_IDX]
         self._eta_c = np.zeros(NETA)  # eta_of's template: the fixed C of both axles
         self._eta_c[_C_IDX] = self._c_axle
         self.p_gt = self.eta_gt[[0, 3, 6]].copy()

@@ -6,8 +6,8 @@ force over axle load, SPEC §1) at the current state under the ``eta`` the contr
 (``eta_gt`` for Diff-MPCC, the MHE's estimate for AD-MPCC), the body-frame velocities (m/s) and
 the progress along the lap (m). The authors' code used the nominal ``eta`` in both controllers and
 swapped ``D_f`` and ``D_r`` between training and use; here the order is that of this tuple
-everywhere. ``theta`` ties a model to the one track it was trained on: such a model's sidecar keeps that
-track's :func:`track_identity`, and it is refused on any other (:mod:`.online`).
+everywhere. ``theta`` ties a model to the one track it was trained on: such a model's sidecar
+keeps that track's :func:`track_identity`, and it is refused on any other (:mod:`.online`).
 
 ``preview``: what the car and the road ahead look like, the same on any track and wherever its lap
 starts: the utilisations and velocities as above, the lateral offset from the centre line ``e_c``

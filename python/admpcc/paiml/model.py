@@ -73,14 +73,7 @@ class PaIMLModel:
         import xgboost
 
         folder = Path(folder) if folder is not None else PAPER_MODEL
-        path = folder / SIDECAR
-        if not path.is_file():
-            raise ModelError(f"{folder}: not a PaIML model (no {SIDECAR}; train one with `admpcc paiml train`)")
-        try:
-            sidecar = json.loads(path.read_text())
-        except ValueError as e:
-            raise ModelError(f"{path}: not valid JSON ({e})") from None
-        check_sidecar(sidecar, str(path))
+        sidecar = read_sidecar(folder)
         boosters = []
         for name in WEIGHTS:
             booster = xgboost.Booster()
@@ -124,6 +117,19 @@ class PaIMLModel:
         clamped to its training range."""
         f, clamped = self.clamp(features)
         return np.clip(np.exp(self.trees.predict(f)), self.q_low, self.q_high), clamped
+
+
+def read_sidecar(folder) -> dict:
+    """The checked sidecar of the model in ``folder`` (:func:`check_sidecar`), without its boosters."""
+    path = Path(folder) / SIDECAR
+    if not path.is_file():
+        raise ModelError(f"{folder}: not a PaIML model (no {SIDECAR}; train one with `admpcc paiml train`)")
+    try:
+        sidecar = json.loads(path.read_text())
+    except ValueError as e:
+        raise ModelError(f"{path}: not valid JSON ({e})") from None
+    check_sidecar(sidecar, str(path))
+    return sidecar
 
 
 def check_sidecar(sidecar: dict, where: str) -> None:

@@ -8,20 +8,21 @@ from pathlib import Path
 import numpy as np
 
 from .features import TRACK_BOUND, feature_function, same_track, track_identity
-from .model import ANY_TRACK_MODEL, PAPER_MODEL, ModelError, PaIMLModel
+from .model import ANY_TRACK_MODEL, PAPER_MODEL, ModelError, PaIMLModel, read_sidecar
 
 
-def fits_track(model: PaIMLModel, ref) -> bool:
-    """Whether ``model``'s features mean on the centre line ``ref`` what they meant in training:
-    always for road-ahead features, on the training track only for features with ``theta``."""
-    if model.sidecar["feature_set"] not in TRACK_BOUND:
+def fits_track(sidecar: dict, ref) -> bool:
+    """Whether the features of the model with ``sidecar`` mean on the centre line ``ref`` what
+    they meant in training: always for road-ahead features, on the training track only for
+    features with ``theta``."""
+    if sidecar["feature_set"] not in TRACK_BOUND:
         return True
-    return same_track(model.sidecar["track"], track_identity(ref))
+    return same_track(sidecar["track"], track_identity(ref))
 
 
 def check_track(model: PaIMLModel, ref) -> None:
     """:class:`ModelError`, saying what to use instead, unless ``model`` :func:`fits_track` ``ref``."""
-    if fits_track(model, ref):
+    if fits_track(model.sidecar, ref):
         return
     t = model.sidecar["track"]
     raise ModelError(
@@ -41,8 +42,8 @@ def model_for_track(ref=None, folder=None) -> PaIMLModel:
         if ref is not None:
             check_track(model, ref)
         return model
-    model = PaIMLModel.load(PAPER_MODEL)
-    return model if ref is None or fits_track(model, ref) else PaIMLModel.load(ANY_TRACK_MODEL)
+    paper = ref is None or fits_track(read_sidecar(PAPER_MODEL), ref)
+    return PaIMLModel.load(PAPER_MODEL if paper else ANY_TRACK_MODEL)
 
 
 class WeightPredictor:

@@ -134,9 +134,7 @@ def train(labels_dirs, out, trees: int = TREES, depth: int = DEPTH, learning_rat
           include_invalid: bool = False, feature_set: str = "paper", seed: int = 0) -> PaIMLModel:
     """Train on ``labels_dirs``, validate, write the model to ``out`` and return it."""
     X, Y, mu, tracks, sources = load_rows(labels_dirs, feature_set, include_invalid)
-    bound = None
-    if feature_set in TRACK_BOUND:
-        bound = _training_track(sources, feature_set)
+    bound = _training_track(sources, feature_set) if feature_set in TRACK_BOUND else None
     fit_args = {"trees": trees, "depth": depth, "learning_rate": learning_rate, "seed": seed}
     metrics = validate(X, Y, mu, tracks=tracks, **fit_args)
     sidecar = {"format": FORMAT, "feature_set": feature_set, "features": list(FEATURE_SETS[feature_set]),
@@ -153,17 +151,14 @@ def train(labels_dirs, out, trees: int = TREES, depth: int = DEPTH, learning_rat
 
 def _training_track(sources: list[dict], feature_set: str) -> dict:
     """The one track of label sets for a :data:`TRACK_BOUND` feature set, with its identity."""
-    from ..labels.store import LabelStore
-
     found = {(s["track"], s["scale"]) for s in sources}
     if len(found) > 1:
         names = ", ".join(f"{t} x {sc:g}" for t, sc in sorted(found))
         raise ValueError(f"the {feature_set!r} features include theta, which means another place on each track, "
                          f"and these label sets are of {names}: train on one track's labels, or use the "
                          f"road-ahead features (--features preview) for a model of several")
-    scenario = LabelStore(sources[0]["path"]).manifest()["states"]["scenario"]
     (name, scale), = found
-    return {"name": name, "scale": scale, **track_identity(_track_ref(scenario))}
+    return {"name": name, "scale": scale, **track_identity(_track_ref({"track": name, "scale": scale}))}
 
 
 def format_metrics(sidecar: dict) -> str:
