@@ -129,6 +129,19 @@ def test_reference_path_interpolates_and_projects(stadium):
     np.testing.assert_allclose(narrow.evaluate(10.0)[4:], 2.5)
 
 
+def test_stage_rows_are_evaluate_and_sample_in_one_call(stadium):
+    theta = np.array([-3.0, 0.0, 151.7, stadium.length - 1e-9, 2 * stadium.length + 5.5])
+    kappa = stadium.dx * stadium.ddy - stadium.dy * stadium.ddx
+    rows = stadium.stage_rows(theta, kappa, stadium.w_left)
+    assert rows.shape == (theta.size, 9)
+    np.testing.assert_array_equal(rows[:, [0, 1, 2, 3, 5, 6]], np.column_stack(stadium.evaluate(theta)))
+    np.testing.assert_array_equal(rows[:, 4], theta)
+    np.testing.assert_array_equal(rows[:, 7], stadium.sample(kappa, theta))
+    np.testing.assert_array_equal(rows[:, 8], stadium.sample(stadium.w_left, theta))
+    with pytest.raises(ValueError, match="grid 0 has 3 values"):
+        stadium.stage_rows(theta, np.ones(3))
+
+
 def test_braking_speed_profile(stadium):
     v = stadium.braking_speed(a_lat=8.0, a_brake=3.0, v_cap=50.0)
     arc_mid = np.searchsorted(stadium.theta, 150 + 20 * np.pi)

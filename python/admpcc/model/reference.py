@@ -88,6 +88,12 @@ class ReferencePath:
         theta = np.asarray(theta, dtype=float)
         return tuple(v.reshape(theta.shape) for v in self._core.evaluate(theta.ravel()))
 
+    def stage_rows(self, theta, *grids) -> np.ndarray:
+        """The MPCC's per-stage reference rows at ``theta`` (1-D): ``(theta.size, 7 + len(grids))``
+        of ``xc, yc, cos Phi, sin Phi, theta, w_left, w_right`` (:meth:`evaluate`) and the
+        value of each of ``grids`` (arrays on the grid) at ``theta`` (:meth:`sample`)."""
+        return self._core.stage_rows(np.asarray(theta, dtype=float), grids)
+
     def pose(self, theta: float) -> tuple[float, float, float]:
         """Centre-line point and tangent angle at ``theta``, for placing the car on the line."""
         xc, yc, cphi, sphi, _, _ = self.evaluate(theta)

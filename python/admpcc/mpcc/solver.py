@@ -139,6 +139,7 @@ class MPCC:
         self._model = build_model(self.params, config.dt, config.M)
         self._speed_profiles: dict[tuple[float, float], np.ndarray] = {}
         self._function_envelope = (None, None)  # (envelope_key, envelope) of the last eta function
+        self._no_speed_limit = np.full(ref.theta.size, config.v_max)
         self._stage_starts = np.arange(config.T_h + 1) * (NZ + NW)  # in the packed variables
         self._build()
         self.failures = 0
@@ -229,17 +230,18 @@ class MPCC:
         return viability_envelope(self.ref, self.line, mu, gain, self.params, self.limits["ddelta_max"],
                                   self.limits["accel_max"], c.profile_factor, c.v_max)
 
-    def _speed_limits(self, theta: np.ndarray, eta) -> np.ndarray:
+    def _speed_grid(self, eta) -> np.ndarray:
+        """The speed rows' limit on ``ref``'s grid under ``eta`` (as for :meth:`solve`)."""
         if not self.config.speed_rows:
-            return np.full(theta.shape, self.config.v_max)
+            return self._no_speed_limit
         if not callable(eta):
-            return self.ref.sample(self.speed_envelope(eta), theta)
+            return self.speed_envelope(eta)
         # A function of theta may say what its lap's values depend on (``envelope_key``, e.g.
         # admpcc.grip's): the envelope over the whole lap is then computed once per key.
         key = getattr(eta, "envelope_key", None)
         if key is None or key != self._function_envelope[0]:
             self._function_envelope = (key, self.speed_envelope(eta(self.ref.theta)))
-        return self.ref.sample(self._function_envelope[1], theta)
+        return self._function_envelope[1]
 
     # -- warm start ---------------------------------------------------------------------------
     def reset(self, x0, theta0: float) -> None:
@@ -317,13 +319,12 @@ class MPCC:
         # warm-start theta itself runs ahead of the car by the lag error, which at the end of the
         # horizon is about q_v / (2 q_l dt) = 2.5 m with the default weights.
         thbar[1:] = self.path.refine(guess[stage[1:]], guess[stage[1:] + 1], thbar[1:])
-        xc, yc, cphi, sphi, wl, wr = self.path.evaluate(thbar)
-        ref = np.column_stack([xc, yc, cphi, sphi, thbar, wl, wr,
-                               self.ref.sample(self._inv_sigma, thbar), self._speed_limits(thbar, eta)])
-        stages = (np.asarray(eta(np.mod(thbar, self.ref.length)), dtype=float) if callable(eta)
-                  else np.broadcast_to(np.asarray(eta, dtype=float), (thbar.size, NETA)))
+        # The path shares ref's grid, so the grids of ref sample in the path's cells.
+        ref = self.path.stage_rows(thbar, self._inv_sigma, self._speed_grid(eta))
+        stages = (np.asarray(eta(np.mod(thbar, self.ref.length)), dtype=float).ravel() if callable(eta)
+                  else np.tile(np.asarray(eta, dtype=float), thbar.size))
         return np.concatenate([np.asarray(x0, dtype=float), [theta0], np.asarray(q, dtype=float),
-                               self._weights, stages.ravel(), ref.ravel()])
+                               self._weights, stages, ref.ravel()])
 
     # -- solve --------------------------------------------------------------------------------
     def solve(self, x0, theta0: float, q=None, eta=None) -> MPCCResult:

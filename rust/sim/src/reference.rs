@@ -59,10 +59,32 @@ impl Reference {
     /// Centre-line point `xc, yc`, unit tangent `cos Phi, sin Phi` and half widths `w_left,
     /// w_right` at `theta`.
     pub fn evaluate(&self, theta: f64) -> [f64; 6] {
-        let c = self.cell(theta);
-        let [xc, yc, tx, ty] = self.curve(&c);
+        self.at(&self.cell(theta))
+    }
+
+    fn at(&self, c: &Cell) -> [f64; 6] {
+        let [xc, yc, tx, ty] = self.curve(c);
         let norm = tx.hypot(ty);
-        [xc, yc, tx / norm, ty / norm, Self::lerp(&self.w_left, &c), Self::lerp(&self.w_right, &c)]
+        [xc, yc, tx / norm, ty / norm, Self::lerp(&self.w_left, c), Self::lerp(&self.w_right, c)]
+    }
+
+    /// The MPCC's reference rows at each of `theta` (`admpcc.mpcc.solver`'s parameter map):
+    /// `xc, yc, cos Phi, sin Phi, theta, w_left, w_right`, then each of `grids` (arrays on the
+    /// grid) interpolated linearly; row after row, `7 + grids.len()` values each. An error
+    /// unless every grid has the grid's length.
+    pub fn stage_rows(&self, theta: &[f64], grids: &[&[f64]]) -> Result<Vec<f64>, String> {
+        let n = self.x.len();
+        if let Some(k) = grids.iter().position(|g| g.len() != n) {
+            return Err(format!("grid {k} has {} values, the reference {n}", grids[k].len()));
+        }
+        let mut out = Vec::with_capacity(theta.len() * (7 + grids.len()));
+        for &t in theta {
+            let c = self.cell(t);
+            let [xc, yc, cphi, sphi, wl, wr] = self.at(&c);
+            out.extend_from_slice(&[xc, yc, cphi, sphi, t, wl, wr]);
+            out.extend(grids.iter().map(|g| Self::lerp(g, &c)));
+        }
+        Ok(out)
     }
 
     /// `evaluate` at each of `theta`: the six quantities as six arrays of its length.

@@ -53,3 +53,25 @@ fn whole_arrays_are_evaluated_and_refined_point_by_point() {
         assert!(c.refine_all(&x, &y, &theta, bad, 4).unwrap_err().starts_with("max_step must be >= 0"));
     }
 }
+
+#[test]
+fn stage_rows_are_the_evaluation_with_theta_and_the_grids_interpolated() {
+    let c = circle(50.0, 400);
+    let theta = [0.0, 1.3, 77.7, -5.0, 400.0];
+    let ramp: Vec<f64> = (0..400).map(|k| k as f64).collect();
+    let flat = vec![7.0; 400];
+    let rows = c.stage_rows(&theta, &[&ramp, &flat]).unwrap();
+    assert_eq!(rows.len(), theta.len() * 9);
+    let step = 2.0 * std::f64::consts::PI * 50.0 / 400.0;
+    for (i, &t) in theta.iter().enumerate() {
+        let row = &rows[i * 9..(i + 1) * 9];
+        let [xc, yc, cphi, sphi, wl, wr] = c.evaluate(t);
+        assert_eq!(row[..7], [xc, yc, cphi, sphi, t, wl, wr]);
+        // The ramp is the grid index, between its last point and the first across the lap's end.
+        let s = t.rem_euclid(400.0 * step) / step;
+        let expect = if s > 399.0 { 399.0 * (400.0 - s) } else { s };
+        assert!((row[7] - expect).abs() < 1e-9, "theta {t}: {} against {expect}", row[7]);
+        assert_eq!(row[8], 7.0);
+    }
+    assert!(c.stage_rows(&theta, &[&ramp[..399]]).unwrap_err().contains("grid 0 has 399 values"));
+}

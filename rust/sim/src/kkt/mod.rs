@@ -46,6 +46,7 @@ use dense::{lu_factor, lu_solve, positive_definite};
 #[derive(Clone, Debug, Default)]
 struct Stage {
     n: usize,          // nx + nw
+    nc: usize,         // 1 + the last column of C_i with a structural nonzero (C_i's width in use)
     q: usize,          // offset of Q_i (n x n) in `StageKkt::blocks`
     c: usize,          // offset of C_i (nx x n; scaled by 1 / E_i in `factor`)
     m: Vec<f64>,       // M_i, n x n
@@ -122,7 +123,7 @@ impl StageKkt {
             let n = offsets[i + 1] - offsets[i];
             let nw = n - nx;
             let c_len = if i + 1 < n_st { nx * n } else { 0 };
-            stages.push(Stage { n, q: at, c: at + n * n, m: vec![0.0; n * n], lu: vec![0.0; nw * nw],
+            stages.push(Stage { n, nc: 0, q: at, c: at + n * n, m: vec![0.0; n * n], lu: vec![0.0; nw * nw],
                                 piv: vec![0; nw], gain: vec![0.0; nw * nx], p: vec![0.0; nx * nx],
                                 mv: vec![0.0; n], lv: vec![0.0; nw], pv: vec![0.0; nx] });
             at += n * n + c_len;
@@ -145,6 +146,7 @@ impl StageKkt {
                         if i == n_st - 1 {
                             (s == 0 && local == k).then_some(g + k)
                         } else if s == i {
+                            stages[i].nc = stages[i].nc.max(local + 1);
                             Some(stages[i].c + k * stages[i].n + local)
                         } else {
                             (s == i + 1 && local == k).then_some(e + i * nx + k)
@@ -235,33 +237,35 @@ impl StageKkt {
         for i in (0..=last).rev() {
             let (head, tail) = self.stages.split_at_mut(i + 1);
             let st = &mut head[i];
-            let n = st.n;
+            let (n, nc) = (st.n, st.nc);
             let nw = n - nx;
             st.m.copy_from_slice(&self.blocks[st.q..st.q + n * n]);
             if i < last {
+                // C's columns from nc on are structural zeros (the slacks, which enter no
+                // dynamics): the products below skip them, which changes no value.
                 let (cb, eb) = self.blocks.split_at_mut(self.e);
                 let c = &mut cb[st.c..st.c + nx * n];
                 for k in 0..nx {
                     let e = eb[i * nx + k];
-                    c[k * n..(k + 1) * n].iter_mut().for_each(|v| *v /= e);
+                    c[k * n..k * n + nc].iter_mut().for_each(|v| *v /= e);
                 }
                 // M += C' (P C)
                 let p = &tail[0].p;
                 let pc = &mut self.work[..nx * n];
                 pc.fill(0.0);
                 for r in 0..nx {
-                    let row = &mut pc[r * n..(r + 1) * n];
+                    let row = &mut pc[r * n..r * n + nc];
                     for k in 0..nx {
                         let prk = p[r * nx + k];
-                        row.iter_mut().zip(&c[k * n..(k + 1) * n]).for_each(|(o, v)| *o += prk * v);
+                        row.iter_mut().zip(&c[k * n..k * n + nc]).for_each(|(o, v)| *o += prk * v);
                     }
                 }
                 // M is symmetric: its upper triangle, then mirrored.
-                for r in 0..n {
-                    let row = &mut st.m[r * n + r..(r + 1) * n];
+                for r in 0..nc {
+                    let row = &mut st.m[r * n + r..r * n + nc];
                     for k in 0..nx {
                         let ckr = c[k * n + r];
-                        row.iter_mut().zip(&pc[k * n + r..(k + 1) * n]).for_each(|(o, v)| *o += ckr * v);
+                        row.iter_mut().zip(&pc[k * n + r..k * n + nc]).for_each(|(o, v)| *o += ckr * v);
                     }
                 }
                 for r in 1..n {

@@ -42,7 +42,7 @@ impl StageKkt {
                     for j in 0..nx {
                         add_scaled(&mut t, nxt.p[k * nx + j], &bt[j * w..(j + 1) * w]);
                     }
-                    for r in 0..n {
+                    for r in 0..st.nc {
                         add_scaled(&mut st.mv[r * w..(r + 1) * w], c[k * n + r], &t);
                     }
                 }
@@ -93,7 +93,7 @@ impl StageKkt {
                     let ek = e[i * nx + k];
                     let zk = &mut zn[k * w..(k + 1) * w];
                     zk.iter_mut().zip(&b[self.dyn_rows[i * nx + k] * w..]).for_each(|(o, v)| *o = v / ek);
-                    for j in 0..n {
+                    for j in 0..st.nc {
                         add_scaled(zk, -c[k * n + j], &stage[j * w..(j + 1) * w]);
                     }
                 }

@@ -4,7 +4,7 @@ use super::convert::{err, values, vector, ArrayIn};
 use crate::reference::Reference as CoreReference;
 use crate::surface::{SurfaceMap as CoreSurface, Zone};
 use crate::track::{parse_csv, Track as CoreTrack};
-use numpy::{IntoPyArray, PyArray1};
+use numpy::{IntoPyArray, PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyOSError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
@@ -187,6 +187,17 @@ impl Reference {
         let inner = &self.inner;
         let out = py.detach(|| inner.evaluate_all(&th));
         PyTuple::new(py, out.into_iter().map(|v| vector(py, v)))
+    }
+
+    /// The MPCC's per-stage reference rows at `theta` (`reference::Reference::stage_rows`): an
+    /// array of `len(theta)` rows `xc, yc, cos Phi, sin Phi, theta, w_left, w_right`, then the
+    /// value of each of `grids` (arrays on the grid), interpolated linearly.
+    fn stage_rows<'py>(&self, py: Python<'py>, theta: ArrayIn<'py>, grids: Vec<ArrayIn<'py>>) -> PyResult<Bound<'py, PyAny>> {
+        let th = values(&theta);
+        let columns: Vec<_> = grids.iter().map(values).collect();
+        let slices: Vec<&[f64]> = columns.iter().map(|c| c.as_ref()).collect();
+        let out = self.inner.stage_rows(&th, &slices).map_err(err)?;
+        Ok(out.into_pyarray(py).reshape([th.len(), 7 + slices.len()])?.into_any())
     }
 
     /// Each `theta` after `iterations` Newton steps towards the point `(x, y)` of the same index,
