@@ -321,10 +321,13 @@ class MPCC:
         thbar[1:] = self.path.refine(guess[stage[1:]], guess[stage[1:] + 1], thbar[1:])
         # The path shares ref's grid, so the grids of ref sample in the path's cells.
         ref = self.path.stage_rows(thbar, self._inv_sigma, self._speed_grid(eta))
-        stages = (np.asarray(eta(np.mod(thbar, self.ref.length)), dtype=float).ravel() if callable(eta)
-                  else np.tile(np.asarray(eta, dtype=float), thbar.size))
+        if callable(eta):
+            stages = np.asarray(eta(np.mod(thbar, self.ref.length)), dtype=float)
+        else:
+            stages = np.empty((thbar.size, NETA))
+            stages[:] = eta
         return np.concatenate([np.asarray(x0, dtype=float), [theta0], np.asarray(q, dtype=float),
-                               self._weights, stages, ref.ravel()])
+                               self._weights, stages.ravel(), ref.ravel()])
 
     # -- solve --------------------------------------------------------------------------------
     def solve(self, x0, theta0: float, q=None, eta=None) -> MPCCResult:
