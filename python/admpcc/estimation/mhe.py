@@ -82,8 +82,8 @@ from ..model import NETA, VehicleParams, effective_peak_friction, tyre_friction
 D_BOUNDS = (0.4, 1.5)
 CA_BOUNDS_REL = (0.5, 1.5)
 # Indices into eta = [Dr, Cr, Br, Df, Cf, Bf, Ca].
-_D, _C, _B, _CA = (0, 3), (1, 4), (2, 5), 6
-_D_IDX, _C_IDX, _B_IDX, _AXLES = np.array(_D), np.array(_C), np.array(_B), np.arange(2)
+_D, _C, _B, _CA = np.array([0, 3]), np.array([1, 4]), np.array([2, 5]), 6
+_AXLES = np.arange(2)
 
 
 def utilisation(x, eta, params: VehicleParams | None = None) -> float:
@@ -110,10 +110,10 @@ class MHE:
         self.T, self.c, self.sigma, self.iters = int(T), float(c), float(sigma), int(iters)
         self.dt, self.substeps, self.v_min = float(dt), int(substeps), float(v_min)
         self.eta_gt = np.asarray(eta_gt, dtype=float).copy()
-        self._c_axle = self.eta_gt[_C_IDX]
-        self._bcd = self.eta_gt[_B_IDX] * self._c_axle * self.eta_gt[_D_IDX]
+        self._c_axle = self.eta_gt[_C]
+        self._bcd = self.eta_gt[_B] * self._c_axle * self.eta_gt[_D]
         self._eta_c = np.zeros(NETA)  # eta_of's template: the fixed C of both axles
-        self._eta_c[_C_IDX] = self._c_axle
+        self._eta_c[_C] = self._c_axle
         self.p_gt = self.eta_gt[[0, 3, 6]].copy()
         self.lo = np.array([D_BOUNDS[0], D_BOUNDS[0], CA_BOUNDS_REL[0] * self.p_gt[2]])
         self.hi = np.array([D_BOUNDS[1], D_BOUNDS[1], CA_BOUNDS_REL[1] * self.p_gt[2]])
@@ -129,15 +129,15 @@ class MHE:
     def eta_of(self, p) -> np.ndarray:
         """Full ``eta`` of reduced ``p = [D_r, D_f, Ca]`` (``C`` fixed, ``B C D`` kept)."""
         eta = self._eta_c.copy()
-        eta[_D_IDX] = p[:2]
-        eta[_B_IDX] = self._bcd / (self._c_axle * eta[_D_IDX])
+        eta[_D] = p[:2]
+        eta[_B] = self._bcd / (self._c_axle * eta[_D])
         eta[_CA] = p[2]
         return eta
 
     def _deta_dp(self, eta: np.ndarray) -> np.ndarray:
         j = np.zeros((NETA, 3))
-        j[_D_IDX, _AXLES] = 1.0
-        j[_B_IDX, _AXLES] = -eta[_B_IDX] / eta[_D_IDX]  # B = const / (C D)
+        j[_D, _AXLES] = 1.0
+        j[_B, _AXLES] = -eta[_B] / eta[_D]  # B = const / (C D)
         j[_CA, 2] = 1.0
         return j
 
