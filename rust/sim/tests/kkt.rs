@@ -1,6 +1,7 @@
 //! The stage-wise KKT solve (`kkt`) on small random matrices of its structure.
 
 use admpcc_sim::kkt::StageKkt;
+use admpcc_sim::simd::Simd;
 
 /// A random K of the structure: 4 stages of nx = 2 and nw = 2 (last nw = 1), positive
 /// definite Q blocks plus an indefinite part, E and G diagonal but not 1.
@@ -81,6 +82,35 @@ fn solves_structured_kkt_systems() {
 }
 
 #[test]
+fn solves_columns_alike_alone_or_together_on_every_vector_path() {
+    // 21 columns: one block of lanes full, the next partly; each column's solution must be
+    // the one of its own single-column solve, bit for bit, on every path this CPU runs.
+    let (dim, k, offsets, dyn_rows, init_rows) = example(7);
+    let (indptr, indices, data) = csc(&k);
+    let cols = 21;
+    let b: Vec<f64> = (0..cols * dim).map(|i| ((i * 7919) % 17) as f64 - 8.0).collect();
+    let mut reference: Option<Vec<f64>> = None;
+    for simd in Simd::ALL.into_iter().filter(|s| s.available()) {
+        let mut kkt = StageKkt::new(dim, indptr.clone(), indices.clone(), offsets.clone(), 2, dyn_rows.clone(),
+                                    init_rows.clone()).unwrap();
+        kkt.set_simd(simd).unwrap();
+        kkt.factor(&data).unwrap();
+        let mut x = b.clone();
+        kkt.solve(&mut x, cols, false).unwrap();
+        for col in [0, 5, 15, 16, 20] {
+            let mut one: Vec<f64> = (0..dim).map(|r| b[r * cols + col]).collect();
+            kkt.solve(&mut one, 1, false).unwrap();
+            let together: Vec<f64> = (0..dim).map(|r| x[r * cols + col]).collect();
+            assert_eq!(one, together, "{simd:?}, column {col}");
+        }
+        match &reference {
+            None => reference = Some(x),
+            Some(r) => assert_eq!(r, &x, "{simd:?} against the widest path"),
+        }
+    }
+}
+
+#[test]
 fn falls_back_to_dense_lu_where_a_stage_block_is_singular() {
     // Stage 1's inputs (variables 6, 7): no cost of their own, absent from the dynamics,
     // coupled to its state only, so M_ww = 0 while K stays regular.
@@ -119,6 +149,8 @@ fn rejects_other_structures_and_singular_stages() {
     let (p2, i2, _) = csc(&k);
     let e = StageKkt::new(dim, p2, i2, offsets.clone(), 2, dyn_rows.clone(), init_rows.clone()).unwrap_err();
     assert!(e.contains("does not fit"), "{e}");
+    let wide = StageKkt::new(74, vec![0; 75], vec![], vec![0, 67, 70], 2, vec![70, 71], vec![72, 73]).unwrap_err();
+    assert!(wide.contains("a stage of 67 variables is wider than the widest kernel (64)"), "{wide}");
     let (_, _, data) = csc(&example(3).1);
     let mut kkt = StageKkt::new(dim, indptr.clone(), indices.clone(), offsets, 2, dyn_rows, init_rows).unwrap();
     // The last stage's single input (variable 14): zero its row and column of Q.

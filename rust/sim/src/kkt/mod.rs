@@ -16,8 +16,11 @@
 //! so that `E_i = I`), the inputs `w_i` are eliminated: `w_i = M_ww^-1 (m_w - M_wz z_i)` and
 //! `P_i = M_zz - M_zw M_ww^-1 M_wz`; forwards, `z_0 = c / G`, each stage's `w_i` and `z_{i+1}`
 //! follow, and the multipliers from the stationarity of `z_{i+1}` (`lam_i = -(P_{i+1} z_{i+1} -
-//! p_{i+1})`) and of `z_0`. The work is `O(N (nx + nw)^3)` in dense blocks of 13, against a
-//! general sparse factorisation of the whole `K`.
+//! p_{i+1})`) and of `z_0`. The work is `O(N (nx + nw)^3)` in dense blocks of 15 (the MPCC's
+//! stages), against a general sparse factorisation of the whole `K`. The blocks' rows are
+//! padded to a width known at compile time, and the kernels are compiled for each vector path
+//! of `crate::simd`; every path and width computes the same values as loops over the blocks'
+//! own columns, bit for bit (`riccati.rs`).
 //!
 //! Needs every `M_ww` (the reduced Hessians of the inputs) nonsingular, which holds where the
 //! barrier and the input weights make them positive definite; where one is singular, `factor`
@@ -30,31 +33,46 @@
 //! stable in the equilibrated system (`check`; `tests/test_sensitivity.py` holds it to a dense
 //! LU of the equilibrated `K`).
 //!
-//! `new` maps the pattern onto the stage blocks, `factor` runs the recursion (this file);
-//! `solve` substitutes (`solve.rs`), `check` gives Remark 1's numbers (`condition.rs`),
+//! `new` maps the pattern onto the stage blocks (this file), `factor` runs the recursion
+//! (`riccati.rs`); `solve` substitutes (`solve.rs`), `check` gives Remark 1's numbers (`condition.rs`),
 //! `Assembly` builds `K`'s nonzeros from the NLP's (`assembly.rs`).
 
 mod assembly;
 mod condition;
 mod dense;
+mod riccati;
 mod solve;
 
 pub use assembly::Assembly;
-use dense::{lu_factor, lu_solve, positive_definite};
+use crate::simd::Simd;
+use dense::lu_factor;
 
-/// Per stage: sizes, the blocks of `K` and their factorisation.
+/// The widths the stage blocks' rows are padded to (`StageKkt::width`): the kernels are
+/// compiled for each, so that their row loops have a length known at compile time.
+const WIDTHS: [usize; 4] = [8, 16, 32, 64];
+
+/// The columns that a solve with several right-hand sides substitutes at once, the lanes of
+/// its vector operations.
+const LANES: usize = 16;
+
+/// Per stage: sizes, the blocks of `K` and their factorisation. Every matrix is stored row
+/// after row, each row `width` values long (zeros past its own columns), and the transposes
+/// that the substitutions walk along rows are kept beside their matrices.
 #[derive(Clone, Debug, Default)]
 struct Stage {
     n: usize,          // nx + nw
     nc: usize,         // 1 + the last column of C_i with a structural nonzero (C_i's width in use)
-    q: usize,          // offset of Q_i (n x n) in `StageKkt::blocks`
-    c: usize,          // offset of C_i (nx x n; scaled by 1 / E_i in `factor`)
-    m: Vec<f64>,       // M_i, n x n
-    lu: Vec<f64>,      // LU of M_ww, nw x nw
+    q: usize,          // offset of Q_i (n rows) in `StageKkt::blocks`
+    c: usize,          // offset of C_i (nx rows; scaled by 1 / E_i in `factor`)
+    m: Vec<f64>,       // M_i, n rows, exactly symmetric
+    lu: Vec<f64>,      // LU of M_ww, nw rows
     piv: Vec<usize>,
-    gain: Vec<f64>,    // M_ww^-1 M_wz, nw x nx
-    p: Vec<f64>,       // P_i, nx x nx
-    // per solve, one row per column of the right-hand side
+    gain: Vec<f64>,    // M_ww^-1 M_wz, nw rows
+    gain_t: Vec<f64>,  // its transpose, nx rows
+    p: Vec<f64>,       // P_i, nx rows
+    p_t: Vec<f64>,     // its transpose, nx rows
+    c_t: Vec<f64>,     // C_i' (scaled), nc rows
+    // per solve, `LANES` columns of each row (one row per variable of the stage)
     mv: Vec<f64>,      // m_i
     lv: Vec<f64>,      // M_ww^-1 m_w
     pv: Vec<f64>,      // p_i
@@ -65,6 +83,8 @@ struct Stage {
 pub struct StageKkt {
     dim: usize,
     nx: usize,
+    /// The rows' padded length: the narrowest of `WIDTHS` that holds the widest stage.
+    width: usize,
     offsets: Vec<usize>,
     dyn_rows: Vec<usize>,
     init_rows: Vec<usize>,
@@ -78,6 +98,8 @@ pub struct StageKkt {
     data: Vec<f64>,
     stages: Vec<Stage>,
     work: Vec<f64>,
+    /// The vector path of the kernels (`crate::simd::selected`).
+    simd: Simd,
     /// Where a stage block is singular: the LU of the equilibrated dense `K` and its scaling.
     dense: Option<(Vec<f64>, Vec<usize>, Vec<f64>)>,
     /// Whether every `M_ww` of the last factorisation is positive definite: the inertia of a
@@ -118,15 +140,19 @@ impl StageKkt {
                                dyn_rows.len() + nx));
         }
         let stage_of = |v: usize| offsets.partition_point(|&o| o <= v) - 1;
+        let widest = offsets.windows(2).map(|w| w[1] - w[0]).max().unwrap_or(0);
+        let width = *WIDTHS.iter().find(|&&w| w >= widest)
+            .ok_or_else(|| format!("a stage of {widest} variables is wider than the widest kernel ({})", WIDTHS[3]))?;
         let (mut stages, mut at) = (Vec::with_capacity(n_st), 0);
         for i in 0..n_st {
             let n = offsets[i + 1] - offsets[i];
             let nw = n - nx;
-            let c_len = if i + 1 < n_st { nx * n } else { 0 };
-            stages.push(Stage { n, nc: 0, q: at, c: at + n * n, m: vec![0.0; n * n], lu: vec![0.0; nw * nw],
-                                piv: vec![0; nw], gain: vec![0.0; nw * nx], p: vec![0.0; nx * nx],
-                                mv: vec![0.0; n], lv: vec![0.0; nw], pv: vec![0.0; nx] });
-            at += n * n + c_len;
+            let c_len = if i + 1 < n_st { nx * width } else { 0 };
+            let rows = |r: usize| vec![0.0; r * width];
+            stages.push(Stage { n, nc: 0, q: at, c: at + n * width, m: rows(n), lu: rows(nw), piv: vec![0; nw],
+                                gain: rows(nw), gain_t: rows(nx), p: rows(nx), p_t: rows(nx), c_t: rows(n),
+                                mv: rows(LANES), lv: rows(LANES), pv: rows(LANES) });
+            at += n * width + c_len;
         }
         let (e, g, dump) = (at, at + (n_st - 1) * nx, at + n_st * nx);
         let mut dest = Vec::with_capacity(indices.len());
@@ -136,7 +162,7 @@ impl StageKkt {
                     (true, true) if stage_of(row) == stage_of(col) => {
                         let st = &stages[stage_of(col)];
                         let o = offsets[stage_of(col)];
-                        Some(st.q + (row - o) * st.n + col - o)
+                        Some(st.q + (row - o) * width + col - o)
                     }
                     (true, false) => Some(dump),
                     (false, true) => {
@@ -147,7 +173,7 @@ impl StageKkt {
                             (s == 0 && local == k).then_some(g + k)
                         } else if s == i {
                             stages[i].nc = stages[i].nc.max(local + 1);
-                            Some(stages[i].c + k * stages[i].n + local)
+                            Some(stages[i].c + k * width + local)
                         } else {
                             (s == i + 1 && local == k).then_some(e + i * nx + k)
                         }
@@ -157,11 +183,21 @@ impl StageKkt {
                 dest.push(slot.ok_or_else(|| format!("entry ({row}, {col}) of K does not fit the stage structure"))?);
             }
         }
-        let widest = offsets.windows(2).map(|w| w[1] - w[0]).max().unwrap_or(0);
-        let work = vec![0.0; (nx * widest).max((widest - nx).pow(2))];
-        Ok(StageKkt { dim, nx, offsets, dyn_rows, init_rows, indptr, indices, dest,
+        let work = vec![0.0; nx.max(widest) * width];
+        Ok(StageKkt { dim, nx, width, offsets, dyn_rows, init_rows, indptr, indices, dest,
                       blocks: vec![0.0; dump + 1], e, data: Vec::new(), stages, work,
-                      dense: None, positive: false })
+                      simd: crate::simd::selected()?, dense: None, positive: false })
+    }
+
+    /// Runs the kernels on `simd` from now on instead of the path `crate::simd::selected`
+    /// chose (every path computes the same values, bit for bit); an error where this CPU
+    /// cannot run it.
+    pub fn set_simd(&mut self, simd: Simd) -> Result<(), String> {
+        if !simd.available() {
+            return Err(format!("this CPU cannot run the {} path", simd.name()));
+        }
+        self.simd = simd;
+        Ok(())
     }
 
     pub fn dim(&self) -> usize {
@@ -214,92 +250,9 @@ impl StageKkt {
             }
         }
         let mut piv = vec![0; n];
-        if !lu_factor(&mut a, n, &mut piv) {
+        if !lu_factor(&mut a, n, n, &mut piv) {
             return Err("K is singular".into());
         }
         Ok((a, piv, scale))
-    }
-
-    /// The Riccati recursion on `self.data`; an error names a singular (or non-finite) stage.
-    fn riccati(&mut self) -> Result<(), String> {
-        let (nx, data) = (self.nx, &self.data);
-        // Every nonzero of K has a slot of its own (but J' entries, which share the dump), so
-        // stores suffice; the blocks' structural zeros stay as `new` left them.
-        for (&d, &v) in self.dest.iter().zip(data) {
-            self.blocks[d] = v;
-        }
-        let diagonals = &self.blocks[self.e..self.e + self.dyn_rows.len() + nx];
-        if let Some(k) = diagonals.iter().position(|v| !(v.abs() > 0.0 && v.is_finite())) {
-            return Err(format!("K's equality row {k} has no usable diagonal entry"));
-        }
-        let last = self.stages.len() - 1;
-        self.positive = true;
-        for i in (0..=last).rev() {
-            let (head, tail) = self.stages.split_at_mut(i + 1);
-            let st = &mut head[i];
-            let (n, nc) = (st.n, st.nc);
-            let nw = n - nx;
-            st.m.copy_from_slice(&self.blocks[st.q..st.q + n * n]);
-            if i < last {
-                // C's columns from nc on are structural zeros (the slacks, which enter no
-                // dynamics): the products below skip them, which changes no value.
-                let (cb, eb) = self.blocks.split_at_mut(self.e);
-                let c = &mut cb[st.c..st.c + nx * n];
-                for k in 0..nx {
-                    let e = eb[i * nx + k];
-                    c[k * n..k * n + nc].iter_mut().for_each(|v| *v /= e);
-                }
-                // M += C' (P C)
-                let p = &tail[0].p;
-                let pc = &mut self.work[..nx * n];
-                pc.fill(0.0);
-                for r in 0..nx {
-                    let row = &mut pc[r * n..r * n + nc];
-                    for k in 0..nx {
-                        let prk = p[r * nx + k];
-                        row.iter_mut().zip(&c[k * n..k * n + nc]).for_each(|(o, v)| *o += prk * v);
-                    }
-                }
-                // M is symmetric: its upper triangle, then mirrored.
-                for r in 0..nc {
-                    let row = &mut st.m[r * n + r..r * n + nc];
-                    for k in 0..nx {
-                        let ckr = c[k * n + r];
-                        row.iter_mut().zip(&pc[k * n + r..k * n + nc]).for_each(|(o, v)| *o += ckr * v);
-                    }
-                }
-                for r in 1..n {
-                    for col in 0..r {
-                        st.m[r * n + col] = st.m[col * n + r];
-                    }
-                }
-            }
-            for r in 0..nw {
-                for c in 0..nw {
-                    st.lu[r * nw + c] = st.m[(nx + r) * n + nx + c];
-                }
-            }
-            let chol = &mut self.work[..nw * nw];
-            self.positive = self.positive && positive_definite(&st.lu, nw, chol);
-            if !lu_factor(&mut st.lu, nw, &mut st.piv) {
-                return Err(format!("stage {i}'s reduced input Hessian is singular"));
-            }
-            for r in 0..nw {
-                st.gain[r * nx..(r + 1) * nx].copy_from_slice(&st.m[(nx + r) * n..(nx + r) * n + nx]);
-            }
-            lu_solve(&st.lu, nw, &st.piv, &mut st.gain, nx);
-            for r in 0..nx {
-                let (mz, mw) = st.m[r * n..(r + 1) * n].split_at(nx);
-                let prow = &mut st.p[r * nx..(r + 1) * nx];
-                prow.copy_from_slice(mz);
-                for (j, &v) in mw.iter().enumerate() {
-                    prow.iter_mut().zip(&st.gain[j * nx..(j + 1) * nx]).for_each(|(o, gv)| *o -= v * gv);
-                }
-            }
-            if st.p.iter().any(|v| !v.is_finite()) {
-                return Err(format!("stage {i}'s cost-to-go is not finite"));
-            }
-        }
-        Ok(())
     }
 }

@@ -1,110 +1,150 @@
 //! The solves with a factorised `K` (`super`'s recursion, forwards and backwards, or the dense
 //! fallback's LU), the product with `K`, and the iterative refinement that combines them.
 
-use super::dense::{add_scaled, lu_solve};
-use super::StageKkt;
+use super::dense::{add_scaled, axpy_lanes, lanes, lanes_mut, lu_solve, row};
+use super::{StageKkt, LANES};
+use crate::simd::Simd;
 
 impl StageKkt {
     /// `K^-1 B` for the last factorised `K` into `x`: `w` columns stored row after row
-    /// (`B[r * w + c]`), so that every stage operation runs along the columns at once.
-    /// `ONE`: a single column, known at compile time (the Newton step's solve, whose short
-    /// column loops would otherwise cost more than their arithmetic).
-    fn substitute<const ONE: bool>(&mut self, b: &[f64], x: &mut [f64], w: usize) {
-        let w = if ONE { 1 } else { w };
+    /// (`B[r * w + c]`), by the dense fallback's LU, or by the recursion one column at a time
+    /// where there is one (the Newton step), else `LANES` at a time.
+    fn substitute(&mut self, b: &[f64], x: &mut [f64], w: usize) {
         if let Some((lu, piv, scale)) = &self.dense {
             for (r, s) in scale.iter().enumerate() {
                 x[r * w..(r + 1) * w].iter_mut().zip(&b[r * w..(r + 1) * w]).for_each(|(o, v)| *o = v * s);
             }
-            lu_solve(lu, self.dim, piv, x, w);
+            lu_solve(lu, self.dim, self.dim, piv, x, w);
             for (r, s) in scale.iter().enumerate() {
                 x[r * w..(r + 1) * w].iter_mut().for_each(|o| *o *= s);
             }
             return;
         }
+        for c0 in (0..w).step_by(if w == 1 { 1 } else { LANES }) {
+            if w == 1 {
+                self.substitute_on::<1>(b, x, w, c0);
+            } else {
+                self.substitute_on::<LANES>(b, x, w, c0);
+            }
+        }
+    }
+
+    /// `substitute_block` for the columns `c0..c0 + L` of `w` (those past `w` are zeros), on
+    /// the rows' width and the vector path of this `K`.
+    fn substitute_on<const L: usize>(&mut self, b: &[f64], x: &mut [f64], w: usize, c0: usize) {
+        match self.width {
+            8 => self.substitute_simd::<8, L>(b, x, w, c0),
+            16 => self.substitute_simd::<16, L>(b, x, w, c0),
+            32 => self.substitute_simd::<32, L>(b, x, w, c0),
+            _ => self.substitute_simd::<64, L>(b, x, w, c0),
+        }
+    }
+
+    fn substitute_simd<const W: usize, const L: usize>(&mut self, b: &[f64], x: &mut [f64], w: usize, c0: usize) {
+        match self.simd {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `simd::selected` picks only a path that this CPU runs.
+            Simd::Avx512 => unsafe { substitute_avx512::<W, L>(self, b, x, w, c0) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above.
+            Simd::Avx2 => unsafe { substitute_avx2::<W, L>(self, b, x, w, c0) },
+            _ => self.substitute_block::<W, L>(b, x, w, c0),
+        }
+    }
+
+    /// The recursion's substitution for the columns `c0..c0 + L` of `b` (`w` columns stored
+    /// row after row) into those of `x`, `L` at once: stage rows of `W` values, each of `L`
+    /// lanes (`axpy_lanes`), every operation along a row of a block, of its transpose where
+    /// the formula walks a column, or of `M`, which is exactly symmetric.
+    #[inline(always)]
+    fn substitute_block<const W: usize, const L: usize>(&mut self, b: &[f64], x: &mut [f64], w: usize, c0: usize) {
+        let get = |r: usize| -> [f64; L] { std::array::from_fn(|l| if c0 + l < w { b[r * w + c0 + l] } else { 0.0 }) };
+        let neg = |v: &[f64; L]| -> [f64; L] { v.map(|a| -a) };
+        let over = |v: [f64; L], d: f64| -> [f64; L] { v.map(|a| a / d) };
         let (nx, last) = (self.nx, self.stages.len() - 1);
         let (e, g) = (&self.blocks[self.e..self.e + last * nx], &self.blocks[self.e + last * nx..]);
-        let (mut bt, mut t) = (vec![0.0; nx * w], vec![0.0; w]);
+        let (mut bt, mut t) = ([[0.0; L]; W], [[0.0; L]; W]);
         for i in (0..=last).rev() {
             let (head, tail) = self.stages.split_at_mut(i + 1);
             let st = &mut head[i];
             let (n, off) = (st.n, self.offsets[i]);
             let nw = n - nx;
-            st.mv.clear();
-            st.mv.extend_from_slice(&b[off * w..(off + n) * w]);
+            let mv = lanes_mut::<W, L>(&mut st.mv);
+            for (r, o) in mv.iter_mut().enumerate() {
+                *o = if r < n { get(off + r) } else { [0.0; L] };
+            }
             if i < last {
-                let (nxt, c) = (&tail[0], &self.blocks[st.c..st.c + nx * n]);
+                let (nxt, c) = (&tail[0], &self.blocks[st.c..st.c + nx * W]);
                 for k in 0..nx {
-                    let ek = e[i * nx + k];
-                    bt[k * w..(k + 1) * w].iter_mut().zip(&b[self.dyn_rows[i * nx + k] * w..]).for_each(|(o, v)| *o = v / ek);
+                    bt[k] = over(get(self.dyn_rows[i * nx + k]), e[i * nx + k]);
                 }
-                for k in 0..nx {
-                    t.iter_mut().zip(&nxt.pv[k * w..(k + 1) * w]).for_each(|(o, v)| *o = -v);
-                    for j in 0..nx {
-                        add_scaled(&mut t, nxt.p[k * nx + j], &bt[j * w..(j + 1) * w]);
-                    }
-                    for r in 0..st.nc {
-                        add_scaled(&mut st.mv[r * w..(r + 1) * w], c[k * n + r], &t);
-                    }
+                // t = P bt - pv of the next stage (P' by rows), then m += C' t
+                for (o, v) in t.iter_mut().zip(lanes::<W, L>(&nxt.pv)) {
+                    *o = neg(v);
+                }
+                for (j, v) in bt[..nx].iter().enumerate() {
+                    axpy_lanes(&mut t, v, row::<W>(&nxt.p_t, j), nx);
+                }
+                for (k, v) in t[..nx].iter().enumerate() {
+                    axpy_lanes(mv, v, row::<W>(c, k), st.nc);
                 }
             }
-            st.lv.clear();
-            st.lv.extend_from_slice(&st.mv[nx * w..]);
-            lu_solve(&st.lu, nw, &st.piv, &mut st.lv, w);
-            st.pv.clear();
-            st.pv.extend_from_slice(&st.mv[..nx * w]);
-            for r in 0..nx {
-                for j in 0..nw {
-                    add_scaled(&mut st.pv[r * w..(r + 1) * w], -st.m[r * n + nx + j], &st.lv[j * w..(j + 1) * w]);
-                }
+            let mv = *mv;
+            let lv = lanes_mut::<W, L>(&mut st.lv);
+            lv[..nw].copy_from_slice(&mv[nx..n]);
+            lu_solve(&st.lu, nw, W, &st.piv, lv.as_flattened_mut(), L);
+            let lv = *lv;
+            let pv = lanes_mut::<W, L>(&mut st.pv);
+            *pv = mv;
+            for (j, v) in lv[..nw].iter().enumerate() {
+                axpy_lanes(pv, &neg(v), row::<W>(&st.m, nx + j), nx);
             }
         }
-        let mut z = vec![0.0; nx * w];
+        let mut z = [[0.0; L]; W];
         for k in 0..nx {
-            z[k * w..(k + 1) * w].iter_mut().zip(&b[self.init_rows[k] * w..(self.init_rows[k] + 1) * w]).for_each(|(o, v)| *o = v / g[k]);
+            z[k] = over(get(self.init_rows[k]), g[k]);
         }
-        let mut zn = vec![0.0; nx * w];
+        let mut zn = [[0.0; L]; W];
+        let mut put = |r: usize, v: [f64; L]| {
+            for l in 0..L.min(w - c0) {
+                x[r * w + c0 + l] = v[l];
+            }
+        };
         for i in 0..=last {
             let st = &self.stages[i];
             let (n, off) = (st.n, self.offsets[i]);
-            let (stage, after) = x[off * w..].split_at_mut(n * w);
-            stage[..nx * w].copy_from_slice(&z);
-            for r in 0..n - nx {
-                let xr = &mut stage[(nx + r) * w..(nx + r + 1) * w];
-                xr.copy_from_slice(&st.lv[r * w..(r + 1) * w]);
-                for k in 0..nx {
-                    add_scaled(xr, -st.gain[r * nx + k], &z[k * w..(k + 1) * w]);
-                }
+            let mut stage = *lanes::<W, L>(&st.lv);
+            for (k, v) in z[..nx].iter().enumerate() {
+                axpy_lanes(&mut stage, &neg(v), row::<W>(&st.gain_t, k), n - nx);
             }
-            // The multipliers' rows come after every variable.
-            let mut put = |r: usize, v: &[f64]| after[(r - off - n) * w..(r - off - n + 1) * w].copy_from_slice(v);
+            stage.copy_within(0..n - nx, nx);
+            stage[..nx].copy_from_slice(&z[..nx]);
+            for (r, v) in stage[..n].iter().enumerate() {
+                put(off + r, *v);
+            }
             if i == 0 {
+                t = *lanes::<W, L>(&st.mv);
+                for (j, v) in stage[..n].iter().enumerate() {
+                    axpy_lanes(&mut t, &neg(v), row::<W>(&st.m, j), nx);
+                }
                 for k in 0..nx {
-                    t.copy_from_slice(&st.mv[k * w..(k + 1) * w]);
-                    for j in 0..n {
-                        add_scaled(&mut t, -st.m[k * n + j], &stage[j * w..(j + 1) * w]);
-                    }
-                    t.iter_mut().for_each(|v| *v /= g[k]);
-                    put(self.init_rows[k], &t);
+                    put(self.init_rows[k], over(t[k], g[k]));
                 }
             }
             if i < last {
-                let (nxt, c) = (&self.stages[i + 1], &self.blocks[st.c..st.c + nx * n]);
+                let nxt = &self.stages[i + 1];
                 for k in 0..nx {
-                    let ek = e[i * nx + k];
-                    let zk = &mut zn[k * w..(k + 1) * w];
-                    zk.iter_mut().zip(&b[self.dyn_rows[i * nx + k] * w..]).for_each(|(o, v)| *o = v / ek);
-                    for j in 0..st.nc {
-                        add_scaled(zk, -c[k * n + j], &stage[j * w..(j + 1) * w]);
-                    }
+                    zn[k] = over(get(self.dyn_rows[i * nx + k]), e[i * nx + k]);
+                }
+                for (j, v) in stage[..st.nc].iter().enumerate() {
+                    axpy_lanes(&mut zn, &neg(v), row::<W>(&st.c_t, j), nx);
+                }
+                t = *lanes::<W, L>(&nxt.pv);
+                for (j, v) in zn[..nx].iter().enumerate() {
+                    axpy_lanes(&mut t, &neg(v), row::<W>(&nxt.p_t, j), nx);
                 }
                 for k in 0..nx {
-                    let ek = e[i * nx + k];
-                    t.copy_from_slice(&nxt.pv[k * w..(k + 1) * w]);
-                    for j in 0..nx {
-                        add_scaled(&mut t, -nxt.p[k * nx + j], &zn[j * w..(j + 1) * w]);
-                    }
-                    t.iter_mut().for_each(|v| *v /= ek);
-                    put(self.dyn_rows[i * nx + k], &t);
+                    put(self.dyn_rows[i * nx + k], over(t[k], e[i * nx + k]));
                 }
                 std::mem::swap(&mut z, &mut zn);
             }
@@ -134,17 +174,28 @@ impl StageKkt {
             return Err(format!("right-hand side has {} values, expected {} x {cols}", b.len(), self.dim));
         }
         let mut x = vec![0.0; b.len()];
-        let substitute = if cols == 1 { Self::substitute::<true> } else { Self::substitute::<false> };
-        substitute(self, b, &mut x, cols);
+        self.substitute(b, &mut x, cols);
         if refine {
             let mut r = vec![0.0; b.len()];
             self.multiply(&x, cols, &mut r);
             r.iter_mut().zip(b.iter()).for_each(|(o, v)| *o = v - *o);
-            substitute(self, &r, b, cols);
+            self.substitute(&r, b, cols);
             b.iter_mut().zip(&x).for_each(|(o, v)| *o += v);
         } else {
             b.copy_from_slice(&x);
         }
         Ok(())
     }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn substitute_avx512<const W: usize, const L: usize>(k: &mut StageKkt, b: &[f64], x: &mut [f64], w: usize, c0: usize) {
+    k.substitute_block::<W, L>(b, x, w, c0)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn substitute_avx2<const W: usize, const L: usize>(k: &mut StageKkt, b: &[f64], x: &mut [f64], w: usize, c0: usize) {
+    k.substitute_block::<W, L>(b, x, w, c0)
 }
