@@ -121,10 +121,8 @@ pub(super) fn axpy_lanes<const W: usize, const L: usize>(y: &mut [[f64; L]; W], 
     }
 }
 
-/// `y += a x` on rows of `W` values (loops of known length, which the compiler unrolls).
+/// `y += a x` on rows of `W` values: `axpy_lanes` with one lane.
 #[inline(always)]
 pub(super) fn axpy<const W: usize>(y: &mut [f64; W], a: f64, x: &[f64; W]) {
-    for i in 0..W {
-        y[i] += a * x[i];
-    }
+    axpy_lanes(lanes_mut::<W, 1>(y), &[a], x, W);
 }

@@ -20,12 +20,11 @@ impl StageKkt {
             }
             return;
         }
-        for c0 in (0..w).step_by(if w == 1 { 1 } else { LANES }) {
-            if w == 1 {
-                self.substitute_on::<1>(b, x, w, c0);
-            } else {
-                self.substitute_on::<LANES>(b, x, w, c0);
-            }
+        if w == 1 {
+            return self.substitute_on::<1>(b, x, 1, 0);
+        }
+        for c0 in (0..w).step_by(LANES) {
+            self.substitute_on::<LANES>(b, x, w, c0);
         }
     }
 
