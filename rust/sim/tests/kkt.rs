@@ -226,6 +226,21 @@ fn tells_the_inertia_of_a_minimum() {
             let mut kkt = StageKkt::new(dim, indptr, indices, offsets, 2, dyn_rows, init_rows).unwrap();
             kkt.factor(&data).unwrap();
             assert_eq!(kkt.positive(), expected, "seed {seed}, shift {shift}");
+            let mut b = vec![1.0; dim];
+            let mut x = b.clone();
+            kkt.solve(&mut x, 1, false).unwrap();
+            // The early-stopping factorisation tells the same, and where it accepts, solves alike.
+            match kkt.factor_positive(&data) {
+                Ok(true) => {
+                    assert!(expected, "seed {seed}, shift {shift}");
+                    kkt.solve(&mut b, 1, false).unwrap();
+                    assert_eq!(b, x, "seed {seed}, shift {shift}");
+                }
+                Ok(false) | Err(_) => {
+                    assert!(!expected, "seed {seed}, shift {shift}");
+                    assert!(kkt.solve(&mut b, 1, false).is_err(), "no solve with a stopped factorisation");
+                }
+            }
             if expected { convex += 1 } else { not += 1 }
         }
     }

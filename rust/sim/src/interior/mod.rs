@@ -118,6 +118,10 @@ pub struct Newton<O: Oracle> {
     assembly: Assembly,
     kkt: StageKkt,
     ng: usize,
+    /// The Jacobian's nonzeros by column (`jorder`, each column's in their own order) and
+    /// where each variable's start in it (`jptr`), for `J' w` a column at a time.
+    jorder: Vec<usize>,
+    jptr: Vec<usize>,
     hnz: Vec<f64>,
     data: Vec<f64>,
     /// The last inertia correction of this solve (0: none was needed).
@@ -157,7 +161,16 @@ impl<O: Oracle> Newton<O> {
         }
         assembly.check(n_h, n_j, m)?;
         let nnz = kkt.nnz();
-        Ok(Newton { st, oracle, assembly, kkt, ng, hnz: vec![0.0; n_h], data: vec![0.0; nnz], delta: 0.0,
+        let mut jorder: Vec<usize> = (0..n_j).collect();
+        jorder.sort_by_key(|&k| st.jcol[k]); // stable: each column's nonzeros keep their order
+        let mut jptr = vec![0; st.nz + 1];
+        for &c in &st.jcol {
+            jptr[c + 1] += 1;
+        }
+        for c in 0..st.nz {
+            jptr[c + 1] += jptr[c];
+        }
+        Ok(Newton { st, oracle, assembly, kkt, ng, jorder, jptr, hnz: vec![0.0; n_h], data: vec![0.0; nnz], delta: 0.0,
                     work: Work::default() })
     }
 

@@ -37,35 +37,32 @@ pub(super) fn inf_norm(v: &[f64]) -> f64 {
 }
 
 impl<O: Oracle> Newton<O> {
-    /// `J' w`.
+    /// `J' w`, a column at a time (each sum in the nonzeros' order).
     pub(super) fn jt(&self, jnz: &[f64], w: &[f64]) -> Vec<f64> {
-        let mut out = vec![0.0; self.st.nz];
-        for ((&r, &c), &v) in self.st.jrow.iter().zip(&self.st.jcol).zip(jnz) {
-            out[c] += v * w[r];
-        }
-        out
+        let (rows, order) = (&self.st.jrow, &self.jorder);
+        self.jptr.windows(2).map(|c| order[c[0]..c[1]].iter().fold(0.0, |acc, &k| acc + jnz[k] * w[rows[k]])).collect()
     }
 
-    pub(super) fn evaluate(&mut self, z: &[f64], p: &[f64], zc: &[f64]) -> Result<Option<Point>, Failure> {
+    pub(super) fn evaluate(&mut self, z: Vec<f64>, p: &[f64], zc: &[f64]) -> Result<Option<Point>, Failure> {
         let st = &self.st;
         let (mut g, mut jnz, mut grad0) = (vec![0.0; self.ng], vec![0.0; st.jrow.len()], vec![0.0; st.nz]);
         self.work.jacobians += 1;
         let t0 = Instant::now();
-        self.oracle.jac_g(z, p, &mut g, &mut jnz).map_err(Failure::Error)?;
-        self.oracle.grad_f(z, p, &mut grad0).map_err(Failure::Error)?;
-        let f = self.oracle.f(z, p).map_err(Failure::Error)?;
+        self.oracle.jac_g(&z, p, &mut g, &mut jnz).map_err(Failure::Error)?;
+        self.oracle.grad_f(&z, p, &mut grad0).map_err(Failure::Error)?;
+        let f = self.oracle.f(&z, p).map_err(Failure::Error)?;
         self.work.jacobian_s += t0.elapsed().as_secs_f64();
-        let d = self.distances_at(z, &g);
+        let d = self.distances_at(&z, &g);
         let st = &self.st;
         let mut sq = 0.0;
-        for ((o, &zi), &ci) in grad0.iter_mut().zip(z).zip(zc) {
+        for ((o, &zi), &ci) in grad0.iter_mut().zip(&z).zip(zc) {
             *o += st.eps2 * (zi - ci);
             sq += (zi - ci) * (zi - ci);
         }
         let h_eq: Vec<f64> = st.eq.iter().zip(&st.eq_rhs).map(|(&r, b)| g[r] - b).collect();
         let f0 = f + st.eps2 / 2.0 * sq;
         let finite = jnz.iter().chain(&d).chain(&grad0).chain(&h_eq).all(|v| v.is_finite()) && f0.is_finite();
-        Ok(finite.then(|| Point { z: z.to_vec(), jnz, d, h_eq, grad0, f0 }))
+        Ok(finite.then_some(Point { z, jnz, d, h_eq, grad0, f0 }))
     }
 
     pub(super) fn distances_at(&self, z: &[f64], g: &[f64]) -> Vec<f64> {
@@ -95,7 +92,7 @@ impl<O: Oracle> Newton<O> {
             }
         }
         let not_finite = || Failure::Newton("the functions are not finite at the start".into());
-        let pt = self.evaluate(&z, p, zc)?.ok_or_else(not_finite)?;
+        let pt = self.evaluate(z.clone(), p, zc)?.ok_or_else(not_finite)?;
         let st = &self.st;
         let mut raise = vec![0.0f64; st.nz];
         let mut raised = false;
@@ -113,7 +110,7 @@ impl<O: Oracle> Newton<O> {
             return Ok(pt);
         }
         z.iter_mut().zip(&raise).for_each(|(z, r)| *z += r);
-        self.evaluate(&z, p, zc)?.ok_or_else(not_finite)
+        self.evaluate(z, p, zc)?.ok_or_else(not_finite)
     }
 
     /// The multipliers on the rows of `g`: `lam` on the equality rows, `-sign beta` on the others.

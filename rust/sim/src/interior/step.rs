@@ -20,8 +20,8 @@ impl<O: Oracle> Newton<O> {
     /// descent direction of the barrier problem where the Hessian is not convex along the
     /// rows, which the tyre and look-ahead rows make it, instead of heading for a saddle).
     pub(super) fn factor_with_inertia(&mut self) -> Result<(), Failure> {
-        let mut last = self.kkt.factor(&self.data);
-        if last.is_ok() && self.kkt.positive() {
+        let mut last = self.kkt.factor_positive(&self.data);
+        if last == Ok(true) {
             return Ok(());
         }
         let mut delta = if self.delta == 0.0 { DELTA0 } else { (DELTA_DOWN * self.delta).max(DELTA_MIN) };
@@ -32,8 +32,8 @@ impl<O: Oracle> Newton<O> {
             }
             applied = delta;
             self.work.corrections += 1;
-            last = self.kkt.factor(&self.data);
-            if last.is_ok() && self.kkt.positive() {
+            last = self.kkt.factor_positive(&self.data);
+            if last == Ok(true) {
                 self.delta = delta;
                 return Ok(());
             }
@@ -63,7 +63,7 @@ impl<O: Oracle> Newton<O> {
         let mut alpha = longest;
         while alpha >= 1e-8 * longest {
             let z: Vec<f64> = pt.z.iter().zip(dz).map(|(z, d)| z + alpha * d).collect();
-            if let Some(trial) = self.evaluate(&z, p, zc)? {
+            if let Some(trial) = self.evaluate(z, p, zc)? {
                 let s_t: Vec<f64> = s.iter().zip(ds).map(|(s, d)| s + alpha * d).collect();
                 let lam_t: Vec<f64> = lam.iter().zip(dlam).map(|(l, d)| l + alpha * d).collect();
                 let t_norm = self.ip_norm(&trial, &lam_t, &s_t, beta_t, mu);

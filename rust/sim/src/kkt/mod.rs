@@ -227,10 +227,34 @@ impl StageKkt {
         self.data.clear();
         self.data.extend_from_slice(data);
         self.dense = None;
-        if let Err(stage) = self.riccati() {
-            self.dense = Some(self.dense_lu().map_err(|e| format!("{stage}; {e}"))?);
+        if let Err(stage) = self.riccati(false) {
+            match self.dense_lu() {
+                Ok(dense) => self.dense = Some(dense),
+                Err(e) => {
+                    self.data.clear(); // no solve with a failed factorisation
+                    return Err(format!("{stage}; {e}"));
+                }
+            }
         }
         Ok(())
+    }
+
+    /// `factor` for a caller that uses only a `K` with the inertia of a minimum (the Newton
+    /// step's inertia correction): `Ok(true)` where it has it, else `Ok(false)`, found at the
+    /// first `M_ww` that is not positive definite and without the dense fallback; an error
+    /// names a singular stage. Either way `K` is then left unfactorised (`solve` refuses).
+    pub fn factor_positive(&mut self, data: &[f64]) -> Result<bool, String> {
+        if data.len() != self.indices.len() {
+            return Err(format!("K has {} nonzeros, got {} values", self.indices.len(), data.len()));
+        }
+        self.data.clear();
+        self.data.extend_from_slice(data);
+        self.dense = None;
+        let positive = self.riccati(true);
+        if positive != Ok(true) {
+            self.data.clear();
+        }
+        positive
     }
 
     fn dense_lu(&self) -> Result<(Vec<f64>, Vec<usize>, Vec<f64>), String> {

@@ -10,30 +10,32 @@ use super::StageKkt;
 use crate::simd::Simd;
 
 impl StageKkt {
-    /// The Riccati recursion on `self.data`; an error names a singular (or non-finite) stage.
-    pub(super) fn riccati(&mut self) -> Result<(), String> {
+    /// The Riccati recursion on `self.data`: `Ok(false)` where `positive_only` stopped it at
+    /// the first `M_ww` that is not positive definite (no usable factorisation), else
+    /// `Ok(true)`; an error names a singular (or non-finite) stage.
+    pub(super) fn riccati(&mut self, positive_only: bool) -> Result<bool, String> {
         match self.width {
-            8 => self.riccati_simd::<8>(),
-            16 => self.riccati_simd::<16>(),
-            32 => self.riccati_simd::<32>(),
-            _ => self.riccati_simd::<64>(),
+            8 => self.riccati_simd::<8>(positive_only),
+            16 => self.riccati_simd::<16>(positive_only),
+            32 => self.riccati_simd::<32>(positive_only),
+            _ => self.riccati_simd::<64>(positive_only),
         }
     }
 
-    fn riccati_simd<const W: usize>(&mut self) -> Result<(), String> {
+    fn riccati_simd<const W: usize>(&mut self, positive_only: bool) -> Result<bool, String> {
         match self.simd {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: `simd::selected` picks only a path that this CPU runs.
-            Simd::Avx512 => unsafe { riccati_avx512::<W>(self) },
+            Simd::Avx512 => unsafe { riccati_avx512::<W>(self, positive_only) },
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above.
-            Simd::Avx2 => unsafe { riccati_avx2::<W>(self) },
-            _ => self.riccati_rows::<W>(),
+            Simd::Avx2 => unsafe { riccati_avx2::<W>(self, positive_only) },
+            _ => self.riccati_rows::<W>(positive_only),
         }
     }
 
     #[inline(always)]
-    fn riccati_rows<const W: usize>(&mut self) -> Result<(), String> {
+    fn riccati_rows<const W: usize>(&mut self, positive_only: bool) -> Result<bool, String> {
         let (nx, data) = (self.nx, &self.data);
         // Every nonzero of K has a slot of its own (but J' entries, which share the dump), so
         // stores suffice; the blocks' structural zeros and padding stay as `new` left them.
@@ -97,6 +99,9 @@ impl StageKkt {
             }
             let chol = &mut self.work[..nw * W];
             self.positive = self.positive && positive_definite(&st.lu, nw, W, chol);
+            if positive_only && !self.positive {
+                return Ok(false);
+            }
             if !lu_factor(&mut st.lu, nw, W, &mut st.piv) {
                 return Err(format!("stage {i}'s reduced input Hessian is singular"));
             }
@@ -112,7 +117,8 @@ impl StageKkt {
                 acc[nx..].fill(0.0);
                 *row_mut::<W>(&mut st.p, r) = acc;
             }
-            if st.p.iter().any(|v| !v.is_finite()) {
+            // A fold, not `any`: no branch per value, so it vectorises.
+            if !st.p.iter().fold(true, |ok, v| ok & v.is_finite()) {
                 return Err(format!("stage {i}'s cost-to-go is not finite"));
             }
             for r in 0..nx {
@@ -124,18 +130,18 @@ impl StageKkt {
                 }
             }
         }
-        Ok(())
+        Ok(true)
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn riccati_avx512<const W: usize>(k: &mut StageKkt) -> Result<(), String> {
-    k.riccati_rows::<W>()
+unsafe fn riccati_avx512<const W: usize>(k: &mut StageKkt, positive_only: bool) -> Result<bool, String> {
+    k.riccati_rows::<W>(positive_only)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn riccati_avx2<const W: usize>(k: &mut StageKkt) -> Result<(), String> {
-    k.riccati_rows::<W>()
+unsafe fn riccati_avx2<const W: usize>(k: &mut StageKkt, positive_only: bool) -> Result<bool, String> {
+    k.riccati_rows::<W>(positive_only)
 }

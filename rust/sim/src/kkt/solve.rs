@@ -167,7 +167,7 @@ impl StageKkt {
     /// does without it).
     pub fn solve(&mut self, b: &mut [f64], cols: usize, refine: bool) -> Result<(), String> {
         if self.data.is_empty() {
-            return Err("solve before factor".into());
+            return Err("solve without a factorised K (none yet, or the last factor failed)".into());
         }
         if cols == 0 || b.len() != self.dim * cols {
             return Err(format!("right-hand side has {} values, expected {} x {cols}", b.len(), self.dim));
