@@ -85,3 +85,20 @@ def test_algorithm_1_lowers_the_loss(diff, state):
     assert len(accepted) >= 2 and res.loss < res.loss_iter[0]
     assert all(b < a for a, b in zip(accepted, accepted[1:]))
     assert np.all(res.q > 0) and res.seconds > res.solve_s > 0
+
+
+def test_a_stage_after_a_continuation_starts_from_the_previous_stage(diff, state):
+    """After a stage that needed the continuation, the next stage's ``P_j`` (centred at the
+    previous rollout's solution) is solved by the continuation from the previous stage's
+    solution one period on, and reaches the solution that the prediction's start reaches."""
+    x, theta = state
+    q = np.array(Q0)
+    first = diff.rollout(x, theta, ETA, q, 3, tol=1e-10)
+    trial = diff.rollout(x, theta, ETA, q * 1.2, 3, centres=first.solutions, predict=first,
+                         gradient=False, tol=1e-10)
+    x1, theta1 = trial.x[1], float(trial.theta[1])
+    predicted = diff._centred(x1, theta1, q * 1.2, ETA, first.solutions[1], first, 1, 1e-10, False)
+    after = diff._centred(x1, theta1, q * 1.2, ETA, first.solutions[1], first, 1, 1e-10, False,
+                          after=trial.solutions[0])
+    assert after.continued and not after.fallback
+    assert np.max(np.abs(after.z - predicted.z)) < 1e-6 * np.max(np.abs(predicted.z))

@@ -32,7 +32,9 @@ the rollout, is centred as in a first rollout: a failed prediction is usually fo
 often. The gradient stays exact: each stage's centre is held fixed either way. The
 finite-difference checks do not re-centre, so that ``l(q)`` is one smooth function. For the same
 reason, once a stage needed the barrier continuation, every later stage of the rollout starts
-with it instead of first spending ``RECENTRE_AFTER`` iterations at ``eps1``.
+with it (from ``STICKY_MU0``) instead of first spending ``RECENTRE_AFTER`` iterations at
+``eps1``, and from the previous stage's solution one period on (as a first rollout does)
+instead of the prediction: the closed loop has then left the one the prediction was made along.
 """
 
 from __future__ import annotations
@@ -52,6 +54,11 @@ from .loss import stage_cost
 
 RECENTRE_AFTER = 12
 """Newton iterations before the continuation and re-centring (module docstring)."""
+STICKY_MU0 = 1e-4
+"""The first barrier of a continuation that starts from the previous stage's solution (module
+docstring): a decade above ``eps1``, since that start lies near the central path of a
+neighbouring problem (a failed prediction's continuation starts at
+:data:`admpcc.smoothed.problem.MU0`)."""
 
 
 @dataclass
@@ -108,8 +115,8 @@ class DiffMPCC:
             sol = None
             if centres is not None:
                 try:
-                    sol = self._centred(x, theta, q, eta, centres[i], predict, i, tol, recentre,
-                                        bool(out.solutions) and out.solutions[-1].continued)
+                    after = out.solutions[-1] if out.solutions and out.solutions[-1].continued else None
+                    sol = self._centred(x, theta, q, eta, centres[i], predict, i, tol, recentre, after)
                 except NewtonFailure:
                     if not recentre:
                         raise
@@ -152,19 +159,25 @@ class DiffMPCC:
         out.sensitivity_s += time.perf_counter() - t0
         return out
 
-    def _centred(self, x, theta, q, eta, centre, predict, i, tol, recentre, continuation=False):
+    def _centred(self, x, theta, q, eta, centre, predict, i, tol, recentre, after=None):
         """``P_j`` at one stage with the previous rollout's solution ``centre`` as proximal
-        centre, from its first-order prediction (module docstring). With ``recentre`` the first
-        Newton attempt is cut at ``RECENTRE_AFTER`` iterations and the fallback is not tried (the
-        caller re-centres instead)."""
+        centre, from its first-order prediction, or where the previous stage ``after`` needed
+        the continuation, by the continuation from ``after`` one period on (module docstring).
+        With ``recentre`` the first Newton attempt is cut at ``RECENTRE_AFTER`` iterations and
+        the fallback is not tried (the caller re-centres instead)."""
+        limits = {"max_iter": RECENTRE_AFTER, "fallback": False} if recentre else {}
+        if after is not None:
+            w = self.smoothed.shifted(after)
+            return self.smoothed.solve(x, theta, q, eta, centre.z, start=w["start"], lam=w["lam"],
+                                       beta=w["beta"], tol=tol, sensitivities=False,
+                                       continuation=True, mu0=STICKY_MU0, **limits)
         start = {"lam": centre.lam, "beta": centre.beta}
         if predict is not None and centre.dz is not None:
             dp = np.concatenate([q - predict.q, x - predict.x[i], [theta - predict.theta[i]]])
             start.update(start=centre.z + centre.shift + centre.dz @ dp,
                          lam=centre.lam + centre.lam_shift + centre.dlam @ dp)
-        limits = {"max_iter": RECENTRE_AFTER, "fallback": False} if recentre else {}
         return self.smoothed.solve(x, theta, q, eta, centre.z, tol=tol, sensitivities=False,
-                                   continuation=continuation, **start, **limits)
+                                   **start, **limits)
 
     def _self_centred(self, x, theta, q, eta, last, tol):
         """``P_j`` at one stage of a first (or re-centred) rollout from ``last``, the previous

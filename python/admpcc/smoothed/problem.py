@@ -208,7 +208,8 @@ class SmoothedProblem:
 
     def solve(self, x0, theta0: float, q, eta, z_prev: np.ndarray, *, start=None, lam=None,
               beta=None, dual=None, tol: float = 1e-8, max_iter: int = 40,
-              sensitivities: bool = True, fallback: bool = True, continuation: bool = False) -> PjSolution:
+              sensitivities: bool = True, fallback: bool = True, continuation: bool = False,
+              mu0: float = MU0) -> PjSolution:
         """Solve ``P_j`` at ``(x0, theta0, q, eta)`` with proximal centre ``z_prev``.
 
         The reference is linearised along ``z_prev`` (as :meth:`MPCC.solve` does along its warm
@@ -219,7 +220,7 @@ class SmoothedProblem:
         :mod:`admpcc.smoothed.newton`) or the
         solver's ``dual`` multipliers of the MPCC solution it is (:meth:`multipliers`), which
         start the primal-dual iteration. ``tol`` bounds ``|r|_inf``; if Newton's method fails
-        (or at once with ``continuation``), the continuation from ``MU0``, then (unless
+        (or at once with ``continuation``), the continuation from ``mu0``, then (unless
         ``fallback`` is False: then the ``NewtonFailure`` is raised) that from ``MU_FAR`` solve
         ``P_j`` from the same start; the result's ``continued`` and ``fallback`` tell which
         did). With ``sensitivities`` the
@@ -242,7 +243,7 @@ class SmoothedProblem:
                 continued = True
         if continued:
             try:
-                res = self.newton.solve(z, lam, p, z_prev, tol, MU0_ITER, beta, dual, MU0)
+                res = self.newton.solve(z, lam, p, z_prev, tol, MU0_ITER, beta, dual, mu0)
             except NewtonFailure:
                 if not fallback:
                     raise
