@@ -41,27 +41,36 @@ class IFT:
         f_bar = f - pb.eps1 * ca.sum1(ca.log(-h_in)) + pb.eps2 / 2 * ca.sumsqr(z - zc)
         r = ca.vertcat(ca.gradient(f_bar + ca.dot(lam, h_eq), z), h_eq)
         self.p_cols = np.setdiff1d(np.arange(p.numel()), layout["p_eta"])
-        full = np.zeros((p.numel(), N_DIR))  # the columns of q and x0 in tangent
-        full[layout["p_q"], np.arange(3)] = 1.0
-        full[layout["p_x0"], 3 + np.arange(7)] = 1.0
-        self._tangent_qx0 = full[self.p_cols]
         fn = ca.Function("kkt_p", [z, lam, p, zc], [ca.jacobian(r, p[self.p_cols.tolist()])])
         self._rp, self._rp_matrix = Buffered(fn), csc(fn.sparsity_out(0))
+        # q and x0 are copied into p, so their columns of dr/dp are columns of _rp_matrix: the
+        # slots of their nonzeros, with the row and the direction (0-9) each goes to.
+        at = {c: k for k, c in enumerate(self.p_cols)}
+        cols = [at[c] for c in (*layout["p_q"], *layout["p_x0"])]
+        ptr, rows = self._rp_matrix.indptr, self._rp_matrix.indices
+        self._copied = [np.concatenate(v) for v in zip(*[
+            (np.arange(ptr[c], ptr[c + 1]), rows[ptr[c]:ptr[c + 1]], np.full(ptr[c + 1] - ptr[c], j))
+            for j, c in enumerate(cols)])]
 
     def differentiate(self, sol):
         """``sol`` with ``dz``, ``dlam``, ``shift``, ``lam_shift`` and ``condition`` (see
         :class:`admpcc.smoothed.PjSolution`); raises :class:`admpcc.smoothed.SingularKKT` where
         ``K`` is singular or ill-conditioned (Remark 1)."""
         t1 = time.perf_counter()
-        pb = self.problem
+        pb, a = self.problem, self._rp_matrix
         x0, theta0, q, eta, z_prev, on_g, jnz, d = sol.problem
         z, p = sol.z, sol.p
-        self._rp_matrix.data[:] = self._rp(z, sol.lam, p, z_prev)[0]
-        dr = self._rp_matrix @ self.tangent(x0, theta0, q, eta, z_prev, p)
+        a.data[:] = self._rp(z, sol.lam, p, z_prev)[0]
+        # The right-hand sides: dr/d(q, x0, theta0), the re-centring shift, the probe.
+        rhs = np.zeros((pb.nz + pb.neq, N_DIR + 2))
+        slot, row, col = self._copied
+        rhs[row, col] = a.data[slot]
+        rhs[:, N_DIR - 1] = a @ self.theta_column(x0, theta0, q, eta, z_prev, p)
         # Re-centred at z: the linearisation moves along z, the proximal term's centre to z.
-        moved = pb.parameters(x0, theta0, q, eta, z)[self.p_cols] - p[self.p_cols]
-        shift = self._rp_matrix @ moved - np.concatenate([pb.eps2 * (z - z_prev), np.zeros(pb.neq)])
-        rhs = np.column_stack([dr, shift, pb.kkt.probe])
+        cols = self.p_cols
+        rhs[:, N_DIR] = a @ (pb.parameters(x0, theta0, q, eta, z)[cols] - p[cols])
+        rhs[: pb.nz, N_DIR] -= pb.eps2 * (z - z_prev)
+        rhs[:, N_DIR + 1] = pb.kkt.probe
         x, condition, err = pb.newton.sensitivities(z, p, on_g, jnz, d, rhs)
         sol.condition = pb.kkt.trust(x, condition, err)
         sol.dz, sol.dlam = -x[: pb.nz, :N_DIR], -x[pb.nz:, :N_DIR]
@@ -69,14 +78,13 @@ class IFT:
         sol.sensitivity_s = time.perf_counter() - t1
         return sol
 
-    def tangent(self, x0, theta0, q, eta, z_prev, p) -> np.ndarray:
-        """``dp/d(q, x0, theta0)`` on the differentiated parameters. ``q`` and ``x0`` are copied
-        into ``p``; ``theta0`` also moves the reference linearisation, whose derivative is a
-        forward difference of the parameter map itself (one implementation of the map). The
-        map is smooth with the track's curvature (< 0.1 1/m), so the step ``THETA_STEP`` leaves
-        errors near 1e-7 (rounding: 1e-16 * 1e3 m / 1e-6 m)."""
+    def theta_column(self, x0, theta0, q, eta, z_prev, p) -> np.ndarray:
+        """``dp/dtheta0`` on the differentiated parameters (those of ``q`` and ``x0`` are unit
+        vectors: they are copied into ``p``). ``theta0`` also moves the reference
+        linearisation, whose derivative is a forward difference of the parameter map itself
+        (one implementation of the map). The map is smooth with the track's curvature (< 0.1
+        1/m), so the step ``THETA_STEP`` leaves errors near 1e-7 (rounding: 1e-16 * 1e3 m /
+        1e-6 m)."""
         cols = self.p_cols
-        out = self._tangent_qx0.copy()
         moved = self.problem.parameters(x0, theta0 + THETA_STEP, q, eta, z_prev)[cols]
-        out[:, 10] = (moved - p[cols]) / THETA_STEP
-        return out
+        return (moved - p[cols]) / THETA_STEP
