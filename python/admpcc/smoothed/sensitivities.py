@@ -47,10 +47,11 @@ class IFT:
         # slots of their nonzeros, with the row and the direction (0-9) each goes to.
         at = {c: k for k, c in enumerate(self.p_cols)}
         cols = [at[c] for c in (*layout["p_q"], *layout["p_x0"])]
-        ptr, rows = self._rp_matrix.indptr, self._rp_matrix.indices
-        self._copied = [np.concatenate(v) for v in zip(*[
-            (np.arange(ptr[c], ptr[c + 1]), rows[ptr[c]:ptr[c + 1]], np.full(ptr[c + 1] - ptr[c], j))
-            for j, c in enumerate(cols)])]
+        ptr = self._rp_matrix.indptr
+        slots = [np.arange(ptr[c], ptr[c + 1]) for c in cols]
+        slot = np.concatenate(slots)
+        self._copied = (slot, self._rp_matrix.indices[slot],
+                        np.repeat(np.arange(len(cols)), [s.size for s in slots]))
 
     def differentiate(self, sol):
         """``sol`` with ``dz``, ``dlam``, ``shift``, ``lam_shift`` and ``condition`` (see

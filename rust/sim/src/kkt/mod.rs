@@ -221,12 +221,7 @@ impl StageKkt {
     /// fallback: `O(dim^3)` against the recursion's `O(N (nx + nw)^3)`). An error says that `K`
     /// is singular.
     pub fn factor(&mut self, data: &[f64]) -> Result<(), String> {
-        if data.len() != self.indices.len() {
-            return Err(format!("K has {} nonzeros, got {} values", self.indices.len(), data.len()));
-        }
-        self.data.clear();
-        self.data.extend_from_slice(data);
-        self.dense = None;
+        self.load(data)?;
         if let Err(stage) = self.riccati(false) {
             match self.dense_lu() {
                 Ok(dense) => self.dense = Some(dense),
@@ -242,19 +237,26 @@ impl StageKkt {
     /// `factor` for a caller that uses only a `K` with the inertia of a minimum (the Newton
     /// step's inertia correction): `Ok(true)` where it has it, else `Ok(false)`, found at the
     /// first `M_ww` that is not positive definite and without the dense fallback; an error
-    /// names a singular stage. Either way `K` is then left unfactorised (`solve` refuses).
+    /// names a singular stage. Unless `Ok(true)`, `K` is then left unfactorised (`solve`
+    /// refuses).
     pub fn factor_positive(&mut self, data: &[f64]) -> Result<bool, String> {
+        self.load(data)?;
+        let positive = self.riccati(true);
+        if positive != Ok(true) {
+            self.data.clear();
+        }
+        positive
+    }
+
+    /// `K`'s nonzeros `data` taken for a factorisation, the last one's dense fallback dropped.
+    fn load(&mut self, data: &[f64]) -> Result<(), String> {
         if data.len() != self.indices.len() {
             return Err(format!("K has {} nonzeros, got {} values", self.indices.len(), data.len()));
         }
         self.data.clear();
         self.data.extend_from_slice(data);
         self.dense = None;
-        let positive = self.riccati(true);
-        if positive != Ok(true) {
-            self.data.clear();
-        }
-        positive
+        Ok(())
     }
 
     fn dense_lu(&self) -> Result<(Vec<f64>, Vec<usize>, Vec<f64>), String> {
