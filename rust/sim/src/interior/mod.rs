@@ -124,6 +124,10 @@ pub struct Newton<O: Oracle> {
     jptr: Vec<usize>,
     hnz: Vec<f64>,
     data: Vec<f64>,
+    /// The values of `g` at the last point evaluated, and a discarded point whose buffers the
+    /// next evaluation reuses.
+    g: Vec<f64>,
+    spare: Option<Point>,
     /// The last inertia correction of this solve (0: none was needed).
     delta: f64,
     work: Work,
@@ -170,7 +174,7 @@ impl<O: Oracle> Newton<O> {
         for c in 0..st.nz {
             jptr[c + 1] += jptr[c];
         }
-        Ok(Newton { st, oracle, assembly, kkt, ng, jorder, jptr, hnz: vec![0.0; n_h], data: vec![0.0; nnz], delta: 0.0,
+        Ok(Newton { st, oracle, assembly, kkt, ng, jorder, jptr, hnz: vec![0.0; n_h], data: vec![0.0; nnz], g: vec![0.0; ng], spare: None, delta: 0.0,
                     work: Work::default() })
     }
 
@@ -300,7 +304,7 @@ impl<O: Oracle> Newton<O> {
                         s[i] = if trial.d[i] > 0.0 { trial.d[i] } else { s[i] + alpha * ds[i] };
                         beta[i] = beta_t[i].max(mu / (KAPPA * s[i])).min(KAPPA * mu / s[i]);
                     }
-                    pt = trial;
+                    self.spare = Some(std::mem::replace(&mut pt, trial));
                     norm = t_norm;
                 }
             }

@@ -43,32 +43,41 @@ impl<O: Oracle> Newton<O> {
         self.jptr.windows(2).map(|c| order[c[0]..c[1]].iter().fold(0.0, |acc, &k| acc + jnz[k] * w[rows[k]])).collect()
     }
 
-    pub(super) fn evaluate(&mut self, z: Vec<f64>, p: &[f64], zc: &[f64]) -> Result<Option<Point>, Failure> {
-        let st = &self.st;
-        let (mut g, mut jnz, mut grad0) = (vec![0.0; self.ng], vec![0.0; st.jrow.len()], vec![0.0; st.nz]);
+    /// A point to evaluate, on the buffers of the last one discarded (`Newton::spare`) if any.
+    pub(super) fn blank(&mut self) -> Point {
+        let (nz, nj, m, neq) = (self.st.nz, self.st.jrow.len(), self.st.sign.len(), self.st.eq.len());
+        self.spare.take().unwrap_or_else(|| Point { z: vec![0.0; nz], jnz: vec![0.0; nj], d: vec![0.0; m],
+                                                    h_eq: vec![0.0; neq], grad0: vec![0.0; nz], f0: 0.0 })
+    }
+
+    /// `pt` evaluated at its `z`, or `None` (`pt` then the spare) where a value is not finite.
+    pub(super) fn evaluate(&mut self, mut pt: Point, p: &[f64], zc: &[f64]) -> Result<Option<Point>, Failure> {
         self.work.jacobians += 1;
         let t0 = Instant::now();
-        self.oracle.jac_g(&z, p, &mut g, &mut jnz).map_err(Failure::Error)?;
-        self.oracle.grad_f(&z, p, &mut grad0).map_err(Failure::Error)?;
-        let f = self.oracle.f(&z, p).map_err(Failure::Error)?;
+        self.oracle.jac_g(&pt.z, p, &mut self.g, &mut pt.jnz).map_err(Failure::Error)?;
+        self.oracle.grad_f(&pt.z, p, &mut pt.grad0).map_err(Failure::Error)?;
+        let f = self.oracle.f(&pt.z, p).map_err(Failure::Error)?;
         self.work.jacobian_s += t0.elapsed().as_secs_f64();
-        let d = self.distances_at(&z, &g);
-        let st = &self.st;
+        let (st, g) = (&self.st, &self.g);
+        let values = st.rows.iter().map(|&r| g[r]).chain(st.xb.iter().map(|&v| pt.z[v]));
+        for ((o, v), (s, b)) in pt.d.iter_mut().zip(values).zip(st.sign.iter().zip(&st.bound)) {
+            *o = s * (v - b);
+        }
         let mut sq = 0.0;
-        for ((o, &zi), &ci) in grad0.iter_mut().zip(&z).zip(zc) {
+        for ((o, &zi), &ci) in pt.grad0.iter_mut().zip(&pt.z).zip(zc) {
             *o += st.eps2 * (zi - ci);
             sq += (zi - ci) * (zi - ci);
         }
-        let h_eq: Vec<f64> = st.eq.iter().zip(&st.eq_rhs).map(|(&r, b)| g[r] - b).collect();
-        let f0 = f + st.eps2 / 2.0 * sq;
-        let finite = jnz.iter().chain(&d).chain(&grad0).chain(&h_eq).all(|v| v.is_finite()) && f0.is_finite();
-        Ok(finite.then_some(Point { z, jnz, d, h_eq, grad0, f0 }))
-    }
-
-    pub(super) fn distances_at(&self, z: &[f64], g: &[f64]) -> Vec<f64> {
-        let st = &self.st;
-        let values = st.rows.iter().map(|&r| g[r]).chain(st.xb.iter().map(|&v| z[v]));
-        values.zip(st.sign.iter().zip(&st.bound)).map(|(v, (s, b))| s * (v - b)).collect()
+        for (h, (&r, b)) in pt.h_eq.iter_mut().zip(st.eq.iter().zip(&st.eq_rhs)) {
+            *h = g[r] - b;
+        }
+        pt.f0 = f + st.eps2 / 2.0 * sq;
+        let finite = pt.jnz.iter().chain(&pt.d).chain(&pt.grad0).chain(&pt.h_eq).all(|v| v.is_finite()) && pt.f0.is_finite();
+        if finite {
+            return Ok(Some(pt));
+        }
+        self.spare = Some(pt);
+        Ok(None)
     }
 
     /// `z` moved strictly inside, evaluated (the start rule of `super`'s docs). Without
@@ -78,21 +87,22 @@ impl<O: Oracle> Newton<O> {
     /// clipping, rows of `g` by raising their slack (parameter changes move the rows, not the
     /// slacks).
     pub(super) fn inside(&mut self, z: &[f64], p: &[f64], zc: &[f64], beta: Option<&[f64]>) -> Result<Point, Failure> {
+        let mut start = self.blank();
         let (st, n_in) = (&self.st, self.n_in());
         let target: Vec<f64> = match beta {
             None => st.floor.clone(),
             Some(b) => b.iter().zip(st.floor.iter().zip(&st.restore)).map(|(b, (f, r))| (st.eps1 / b).max(*f).min(*r)).collect(),
         };
         let near = |k: usize| if beta.is_some() { 0.5 * target[k] } else { target[k] };
-        let mut z = z.to_vec();
+        start.z.copy_from_slice(z);
         for (j, &v) in st.xb.iter().enumerate() {
             let k = n_in + j;
-            if st.sign[k] * (z[v] - st.bound[k]) < near(k) {
-                z[v] = st.bound[k] + st.sign[k] * target[k];
+            if st.sign[k] * (start.z[v] - st.bound[k]) < near(k) {
+                start.z[v] = st.bound[k] + st.sign[k] * target[k];
             }
         }
         let not_finite = || Failure::Newton("the functions are not finite at the start".into());
-        let pt = self.evaluate(z.clone(), p, zc)?.ok_or_else(not_finite)?;
+        let pt = self.evaluate(start, p, zc)?.ok_or_else(not_finite)?;
         let st = &self.st;
         let mut raise = vec![0.0f64; st.nz];
         let mut raised = false;
@@ -109,8 +119,10 @@ impl<O: Oracle> Newton<O> {
         if !raised {
             return Ok(pt);
         }
-        z.iter_mut().zip(&raise).for_each(|(z, r)| *z += r);
-        self.evaluate(z, p, zc)?.ok_or_else(not_finite)
+        let mut moved = self.blank();
+        moved.z.iter_mut().zip(pt.z.iter().zip(&raise)).for_each(|(o, (z, r))| *o = z + r);
+        self.spare = Some(pt);
+        self.evaluate(moved, p, zc)?.ok_or_else(not_finite)
     }
 
     /// The multipliers on the rows of `g`: `lam` on the equality rows, `-sign beta` on the others.

@@ -61,19 +61,25 @@ impl<O: Oracle> Newton<O> {
             - mu * ds.iter().zip(s).map(|(d, s)| d / s).sum::<f64>() - nu * infeas;
         let longest = step_to_boundary(s, ds);
         let mut alpha = longest;
+        let mut trial = self.blank();
         while alpha >= 1e-8 * longest {
-            let z: Vec<f64> = pt.z.iter().zip(dz).map(|(z, d)| z + alpha * d).collect();
-            if let Some(trial) = self.evaluate(z, p, zc)? {
-                let s_t: Vec<f64> = s.iter().zip(ds).map(|(s, d)| s + alpha * d).collect();
-                let lam_t: Vec<f64> = lam.iter().zip(dlam).map(|(l, d)| l + alpha * d).collect();
-                let t_norm = self.ip_norm(&trial, &lam_t, &s_t, beta_t, mu);
-                let t_merit = trial.f0 - mu * log_s(&s_t) + nu * l1(&trial, &s_t);
-                if t_norm <= (1.0 - 1e-4 * alpha) * norm || (slope < 0.0 && t_merit <= merit + 1e-4 * alpha * slope) {
-                    return Ok(Some((alpha, trial, t_norm)));
+            trial.z.iter_mut().zip(pt.z.iter().zip(dz)).for_each(|(o, (z, d))| *o = z + alpha * d);
+            match self.evaluate(trial, p, zc)? {
+                Some(t) => {
+                    let s_t: Vec<f64> = s.iter().zip(ds).map(|(s, d)| s + alpha * d).collect();
+                    let lam_t: Vec<f64> = lam.iter().zip(dlam).map(|(l, d)| l + alpha * d).collect();
+                    let t_norm = self.ip_norm(&t, &lam_t, &s_t, beta_t, mu);
+                    let t_merit = t.f0 - mu * log_s(&s_t) + nu * l1(&t, &s_t);
+                    if t_norm <= (1.0 - 1e-4 * alpha) * norm || (slope < 0.0 && t_merit <= merit + 1e-4 * alpha * slope) {
+                        return Ok(Some((alpha, t, t_norm)));
+                    }
+                    trial = t;
                 }
+                None => trial = self.blank(),
             }
             alpha /= 2.0;
         }
+        self.spare = Some(trial);
         Ok(None)
     }
 }

@@ -1,14 +1,22 @@
-//! Small dense kernels of the stage blocks: LU with partial pivoting, its solve, a
-//! positive-definiteness test, and axpys on whole rows and on rows of a fixed width.
+//! Small dense kernels of the stage blocks: LU (with partial pivoting, or without it as a
+//! positive-definiteness test), its solve, and axpys on whole rows and on rows of a fixed width.
 
-/// Dense row-major `n x n` LU with partial pivoting, in place, rows `stride` apart; `false` if
-/// a pivot is below `1e-14` of the largest original entry of its row (or not finite): the
-/// blocks mix barrier terms near 1e13 with curvatures near 1e-2, so a test against the whole
-/// block would reject regular ones.
-pub(super) fn lu_factor(a: &mut [f64], n: usize, stride: usize, piv: &mut [usize]) -> bool {
-    let mut row_max: Vec<f64> = (0..n).map(|r| a[r * stride..r * stride + n].iter().fold(0.0f64, |m, v| m.max(v.abs()))).collect();
+/// Dense row-major `n x n` LU in place, rows `stride` apart: with partial pivoting, or with
+/// `positive` without row exchanges and `false` unless every pivot is positive, which for a
+/// symmetric `a` says that it is positive definite (its pivots are those of `L D L'`; the
+/// elimination is then as stable as Cholesky's). `false` also where a pivot is below `1e-14`
+/// of the largest original entry of its row (or not finite): the blocks mix barrier terms near
+/// 1e13 with curvatures near 1e-2, so a test against the whole block would reject regular
+/// ones. `row_max`: scratch of `n` values.
+pub(super) fn lu_factor(a: &mut [f64], n: usize, stride: usize, piv: &mut [usize], positive: bool,
+                        row_max: &mut [f64]) -> bool {
+    for (r, m) in row_max[..n].iter_mut().enumerate() {
+        *m = a[r * stride..r * stride + n].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    }
     for k in 0..n {
-        let p = (k..n).max_by(|&i, &j| a[i * stride + k].abs().total_cmp(&a[j * stride + k].abs())).unwrap_or(k);
+        let p = if positive { k } else {
+            (k..n).max_by(|&i, &j| a[i * stride + k].abs().total_cmp(&a[j * stride + k].abs())).unwrap_or(k)
+        };
         piv[k] = p;
         if p != k {
             for c in 0..n {
@@ -17,7 +25,7 @@ pub(super) fn lu_factor(a: &mut [f64], n: usize, stride: usize, piv: &mut [usize
             row_max.swap(k, p);
         }
         let d = a[k * stride + k];
-        if !(d.abs() > 1e-14 * row_max[k] && d.is_finite()) {
+        if !((if positive { d } else { d.abs() }) > 1e-14 * row_max[k] && d.is_finite()) {
             return false;
         }
         for i in k + 1..n {
@@ -31,58 +39,36 @@ pub(super) fn lu_factor(a: &mut [f64], n: usize, stride: usize, piv: &mut [usize
     true
 }
 
-/// Whether the symmetric row-major `n x n` matrix `a` (rows `stride` apart) is positive
-/// definite (Cholesky into `l`, laid out alike).
-pub(super) fn positive_definite(a: &[f64], n: usize, stride: usize, l: &mut [f64]) -> bool {
-    for j in 0..n {
-        for i in j..n {
-            let s = a[i * stride + j] - (0..j).map(|k| l[i * stride + k] * l[j * stride + k]).sum::<f64>();
-            if i == j {
-                if !(s > 0.0 && s.is_finite()) {
-                    return false;
-                }
-                l[j * stride + j] = s.sqrt();
-            } else {
-                l[i * stride + j] = s / l[j * stride + j];
-            }
-        }
-    }
-    true
-}
-
 /// `y += a x`.
 pub(super) fn add_scaled(y: &mut [f64], a: f64, x: &[f64]) {
     y.iter_mut().zip(x).for_each(|(o, v)| *o += a * v);
 }
 
 /// Solves `A X = B` in place with the factors of `lu_factor` (rows of `A` `stride` apart), `B`
-/// of `w` columns stored row after row (`B[r * w + c]`). Inlined, so that a `w` known at the
-/// call gives loops of known length.
+/// of `L` columns stored row after row. Each row is accumulated in a local, which stays in
+/// registers, in the order of the column-wise elimination (the same values, bit for bit).
 #[inline(always)]
-pub(super) fn lu_solve(a: &[f64], n: usize, stride: usize, piv: &[usize], b: &mut [f64], w: usize) {
+pub(super) fn lu_solve<const L: usize>(a: &[f64], n: usize, stride: usize, piv: &[usize], b: &mut [[f64; L]]) {
     // The factors' rows were swapped whole, so the permutation comes first.
-    for k in 0..n {
-        if piv[k] != k {
-            for c in 0..w {
-                b.swap(k * w + c, piv[k] * w + c);
-            }
-        }
+    for (k, &p) in piv[..n].iter().enumerate() {
+        b.swap(k, p);
     }
-    for k in 0..n {
-        let (done, rest) = b.split_at_mut((k + 1) * w);
-        let bk = &done[k * w..];
-        for i in k + 1..n {
-            add_scaled(&mut rest[(i - k - 1) * w..(i - k) * w], -a[i * stride + k], bk);
+    for i in 1..n {
+        let mut acc = b[i];
+        for (k, bk) in b[..i].iter().enumerate() {
+            let f = a[i * stride + k];
+            acc.iter_mut().zip(bk).for_each(|(o, v)| *o -= f * v);
         }
+        b[i] = acc;
     }
     for k in (0..n).rev() {
-        let (head, solved) = b.split_at_mut((k + 1) * w);
-        let bk = &mut head[k * w..];
-        for c in k + 1..n {
-            add_scaled(bk, -a[k * stride + c], &solved[(c - k - 1) * w..(c - k) * w]);
+        let mut acc = b[k];
+        for (c, bc) in b[..n].iter().enumerate().skip(k + 1) {
+            let f = a[k * stride + c];
+            acc.iter_mut().zip(bc).for_each(|(o, v)| *o -= f * v);
         }
         let d = a[k * stride + k];
-        bk.iter_mut().for_each(|v| *v /= d);
+        b[k] = acc.map(|v| v / d);
     }
 }
 

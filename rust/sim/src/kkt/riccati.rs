@@ -5,7 +5,7 @@
 //! products run along rows (columns of a symmetric or transposed block where the formula reads
 //! a column).
 
-use super::dense::{axpy, lu_factor, lu_solve, positive_definite, row, row_mut};
+use super::dense::{axpy, lu_factor, lu_solve, row, row_mut};
 use super::StageKkt;
 use crate::simd::Simd;
 
@@ -94,21 +94,31 @@ impl StageKkt {
                     }
                 }
             }
-            for r in 0..nw {
-                st.lu[r * W..r * W + nw].copy_from_slice(&st.m[(nx + r) * W + nx..(nx + r) * W + n]);
+            // M_ww without row exchanges first: that is its test of positive definiteness, and
+            // where it passes, its factorisation. Else with partial pivoting, unless the
+            // caller wants a positive definite one only.
+            let scratch = &mut self.work[..nw];
+            let mut factored = false;
+            for positive in [true, false] {
+                for r in 0..nw {
+                    st.lu[r * W..r * W + nw].copy_from_slice(&st.m[(nx + r) * W + nx..(nx + r) * W + n]);
+                }
+                factored = lu_factor(&mut st.lu, nw, W, &mut st.piv, positive, scratch);
+                if factored || !positive {
+                    break;
+                }
+                self.positive = false;
+                if positive_only {
+                    return Ok(false);
+                }
             }
-            let chol = &mut self.work[..nw * W];
-            self.positive = self.positive && positive_definite(&st.lu, nw, W, chol);
-            if positive_only && !self.positive {
-                return Ok(false);
-            }
-            if !lu_factor(&mut st.lu, nw, W, &mut st.piv) {
+            if !factored {
                 return Err(format!("stage {i}'s reduced input Hessian is singular"));
             }
             for r in 0..nw {
                 st.gain[r * W..r * W + nx].copy_from_slice(&st.m[(nx + r) * W..(nx + r) * W + nx]);
             }
-            lu_solve(&st.lu, nw, W, &st.piv, &mut st.gain, W);
+            lu_solve(&st.lu, nw, W, &st.piv, &mut st.gain.as_chunks_mut::<W>().0[..nw]);
             for r in 0..nx {
                 let mut acc = *row::<W>(&st.m, r);
                 for j in 0..nw {

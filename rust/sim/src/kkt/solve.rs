@@ -11,12 +11,11 @@ impl StageKkt {
     /// where there is one (the Newton step), else `LANES` at a time.
     fn substitute(&mut self, b: &[f64], x: &mut [f64], w: usize) {
         if let Some((lu, piv, scale)) = &self.dense {
-            for (r, s) in scale.iter().enumerate() {
-                x[r * w..(r + 1) * w].iter_mut().zip(&b[r * w..(r + 1) * w]).for_each(|(o, v)| *o = v * s);
-            }
-            lu_solve(lu, self.dim, self.dim, piv, x, w);
-            for (r, s) in scale.iter().enumerate() {
-                x[r * w..(r + 1) * w].iter_mut().for_each(|o| *o *= s);
+            let mut column = vec![[0.0]; self.dim];
+            for c in 0..w {
+                column.iter_mut().zip(scale).enumerate().for_each(|(r, (o, s))| *o = [b[r * w + c] * s]);
+                lu_solve(lu, self.dim, self.dim, piv, &mut column);
+                column.iter().zip(scale).enumerate().for_each(|(r, (v, s))| x[r * w + c] = v[0] * s);
             }
             return;
         }
@@ -91,7 +90,7 @@ impl StageKkt {
             let mv = *mv;
             let lv = lanes_mut::<W, L>(&mut st.lv);
             lv[..nw].copy_from_slice(&mv[nx..n]);
-            lu_solve(&st.lu, nw, W, &st.piv, lv.as_flattened_mut(), L);
+            lu_solve(&st.lu, nw, W, &st.piv, &mut lv[..nw]);
             let lv = *lv;
             let pv = lanes_mut::<W, L>(&mut st.pv);
             *pv = mv;
