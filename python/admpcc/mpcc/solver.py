@@ -80,6 +80,7 @@ Choices the paper leaves open (all in :class:`admpcc.mpcc.MPCCConfig`):
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -219,7 +220,7 @@ class MPCC:
                 return np.full(self.ref.theta.size, np.nan)
             return self._envelope(mu, gain)
         key = (round(float(min(eta[0], eta[3])), 3), round(float(eta[6]), 3))
-        if not all(np.isfinite(key)):
+        if not (math.isfinite(key[0]) and math.isfinite(key[1])):
             return np.full(self.ref.theta.size, np.nan)
         if key not in self._speed_profiles:
             self._speed_profiles[key] = self._envelope(*key)
@@ -313,21 +314,20 @@ class MPCC:
         start ``guess`` (packed NLP variables, its progress taken relative to its stage 0);
         ``eta`` as for :meth:`solve`."""
         guess = np.asarray(guess, dtype=float)
-        stage = self._stage_starts  # first variable of each stage state (X, Y, ..., theta)
-        thbar = guess[stage + NX] + (theta0 - guess[NX])
+        xy = self._stage_starts[1:]  # X of every stage state but the first (then Y, ..., theta)
+        thbar = guess[self._stage_starts + NX] + (theta0 - guess[NX])
         # Linearise at the centre-line points nearest to the warm-start positions: the
         # warm-start theta itself runs ahead of the car by the lag error, which at the end of the
         # horizon is about q_v / (2 q_l dt) = 2.5 m with the default weights.
-        thbar[1:] = self.path.refine(guess[stage[1:]], guess[stage[1:] + 1], thbar[1:])
+        thbar[1:] = self.path.refine(guess[xy], guess[xy + 1], thbar[1:])
         # The path shares ref's grid, so the grids of ref sample in the path's cells.
         ref = self.path.stage_rows(thbar, self._inv_sigma, self._speed_grid(eta))
-        if callable(eta):
-            stages = np.asarray(eta(np.mod(thbar, self.ref.length)), dtype=float)
-        else:
-            stages = np.empty((thbar.size, NETA))
-            stages[:] = eta
-        return np.concatenate([np.asarray(x0, dtype=float), [theta0], np.asarray(q, dtype=float),
-                               self._weights, stages.ravel(), ref.ravel()])
+        p = np.empty(NPC + thbar.size * NETA + ref.size)
+        p[:NX], p[NX], p[NX + 1:NX + 4], p[NX + 4:NPC] = x0, theta0, q, self._weights
+        stages = p[NPC:NPC + thbar.size * NETA].reshape(thbar.size, NETA)
+        stages[:] = eta(np.mod(thbar, self.ref.length)) if callable(eta) else eta
+        p[NPC + stages.size:] = ref.ravel()
+        return p
 
     # -- solve --------------------------------------------------------------------------------
     def solve(self, x0, theta0: float, q=None, eta=None) -> MPCCResult:

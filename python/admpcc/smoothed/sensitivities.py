@@ -44,38 +44,42 @@ class IFT:
         fn = ca.Function("kkt_p", [z, lam, p, zc], [ca.jacobian(r, p[self.p_cols.tolist()])])
         self._rp, self._rp_matrix = Buffered(fn), csc(fn.sparsity_out(0))
         # q and x0 are copied into p, so their columns of dr/dp are columns of _rp_matrix: the
-        # slots of their nonzeros, with the row and the direction (0-9) each goes to.
+        # slots of their nonzeros, and where each goes in the right-hand sides (row, direction
+        # 0-9), which are one buffer: the copied entries are rewritten in place each time (the
+        # rest of their columns stays zero), and the probe column is constant.
         at = {c: k for k, c in enumerate(self.p_cols)}
         cols = [at[c] for c in (*layout["p_q"], *layout["p_x0"])]
         ptr = self._rp_matrix.indptr
         slots = [np.arange(ptr[c], ptr[c + 1]) for c in cols]
         slot = np.concatenate(slots)
-        self._copied = (slot, self._rp_matrix.indices[slot],
-                        np.repeat(np.arange(len(cols)), [s.size for s in slots]))
+        direction = np.repeat(np.arange(len(cols)), [s.size for s in slots])
+        self._copied = (slot, self._rp_matrix.indices[slot] * (N_DIR + 2) + direction)
+        self._rhs = np.zeros((pb.nz + pb.neq, N_DIR + 2))
+        self._rhs[:, N_DIR + 1] = pb.kkt.probe
+        self._moves = np.zeros((self.p_cols.size, 2))
 
     def differentiate(self, sol):
         """``sol`` with ``dz``, ``dlam``, ``shift``, ``lam_shift`` and ``condition`` (see
         :class:`admpcc.smoothed.PjSolution`); raises :class:`admpcc.smoothed.SingularKKT` where
         ``K`` is singular or ill-conditioned (Remark 1)."""
         t1 = time.perf_counter()
-        pb, a = self.problem, self._rp_matrix
+        pb, a, rhs, moves = self.problem, self._rp_matrix, self._rhs, self._moves
         x0, theta0, q, eta, z_prev, on_g, jnz, d = sol.problem
-        z, p = sol.z, sol.p
+        z, p, cols = sol.z, sol.p, self.p_cols
         a.data[:] = self._rp(z, sol.lam, p, z_prev)[0]
         # The right-hand sides: dr/d(q, x0, theta0), the re-centring shift, the probe.
-        rhs = np.zeros((pb.nz + pb.neq, N_DIR + 2))
-        slot, row, col = self._copied
-        rhs[row, col] = a.data[slot]
-        rhs[:, N_DIR - 1] = a @ self.theta_column(x0, theta0, q, eta, z_prev, p)
+        slot, flat = self._copied
+        rhs.ravel()[flat] = a.data[slot]
+        moves[:, 0] = self.theta_column(x0, theta0, q, eta, z_prev, p)
         # Re-centred at z: the linearisation moves along z, the proximal term's centre to z.
-        cols = self.p_cols
-        rhs[:, N_DIR] = a @ (pb.parameters(x0, theta0, q, eta, z)[cols] - p[cols])
+        np.subtract(pb.parameters(x0, theta0, q, eta, z)[cols], p[cols], out=moves[:, 1])
+        rhs[:, N_DIR - 1:N_DIR + 1] = a @ moves
         rhs[: pb.nz, N_DIR] -= pb.eps2 * (z - z_prev)
-        rhs[:, N_DIR + 1] = pb.kkt.probe
         x, condition, err = pb.newton.sensitivities(z, p, on_g, jnz, d, rhs)
         sol.condition = pb.kkt.trust(x, condition, err)
-        sol.dz, sol.dlam = -x[: pb.nz, :N_DIR], -x[pb.nz:, :N_DIR]
-        sol.shift, sol.lam_shift = -x[: pb.nz, N_DIR], -x[pb.nz:, N_DIR]
+        np.negative(x, out=x)  # dw/dp = -K^-1 dr/dp
+        sol.dz, sol.dlam = x[: pb.nz, :N_DIR], x[pb.nz:, :N_DIR]
+        sol.shift, sol.lam_shift = x[: pb.nz, N_DIR], x[pb.nz:, N_DIR]
         sol.sensitivity_s = time.perf_counter() - t1
         return sol
 
