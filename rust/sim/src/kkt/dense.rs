@@ -107,8 +107,61 @@ pub(super) fn axpy_lanes<const W: usize, const L: usize>(y: &mut [[f64; L]; W], 
     }
 }
 
+/// `y_i += sum_j (sign s_j) a_j[i]` for the first `n` rows of `y`, `j` ascending, with `a_j`
+/// the rows of `a` (`W` values each): `s.len()` calls of `axpy_lanes`, and their values bit for
+/// bit (`sign` is 1 or -1). With several lanes each row's sum is accumulated in a local instead,
+/// which stays in registers; with one, the rows stay the vectors.
+#[inline(always)]
+pub(super) fn gemv_lanes<const W: usize, const L: usize>(y: &mut [[f64; L]; W], s: &[[f64; L]], a: &[f64], n: usize,
+                                                         sign: f64) {
+    if L == 1 {
+        for (j, v) in s.iter().enumerate() {
+            axpy_lanes(y, &v.map(|x| sign * x), row::<W>(a, j), n);
+        }
+        return;
+    }
+    for (i, out) in y.iter_mut().enumerate().take(n.min(W)) {
+        let mut acc = *out;
+        for (j, v) in s.iter().enumerate() {
+            let f = a[j * W + i];
+            acc.iter_mut().zip(v).for_each(|(o, x)| *o += (sign * x) * f);
+        }
+        *out = acc;
+    }
+}
+
 /// `y += a x` on rows of `W` values: `axpy_lanes` with one lane.
 #[inline(always)]
 pub(super) fn axpy<const W: usize>(y: &mut [f64; W], a: f64, x: &[f64; W]) {
     axpy_lanes(lanes_mut::<W, 1>(y), &[a], x, W);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `gemv_lanes` gives the values of its `axpy_lanes`, bit for bit, with one lane and several.
+    fn gemv_is_axpys<const L: usize>() {
+        const W: usize = 8;
+        let value = |k: usize| ((k * 7919 % 1013) as f64 / 101.0 - 5.0) * 10f64.powi((k % 7) as i32 - 3);
+        let a: Vec<f64> = (0..5 * W).map(|k| value(k + 11)).collect();
+        let s: Vec<[f64; L]> = (0..5).map(|j| std::array::from_fn(|l| value(j * L + l + 500))).collect();
+        let y0: [[f64; L]; W] = std::array::from_fn(|i| std::array::from_fn(|l| value(i * L + l + 900)));
+        for sign in [1.0, -1.0] {
+            let (mut y, mut want) = (y0, y0);
+            gemv_lanes(&mut y, &s, &a, 6, sign);
+            for (j, v) in s.iter().enumerate() {
+                axpy_lanes(&mut want, &v.map(|x| sign * x), row::<W>(&a, j), 6);
+            }
+            let bits = |m: &[[f64; L]; W]| m.iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&y), bits(&want), "{L} lanes, sign {sign}");
+        }
+    }
+
+    #[test]
+    fn gemv_lanes_matches_its_axpys() {
+        gemv_is_axpys::<1>();
+        gemv_is_axpys::<4>();
+        gemv_is_axpys::<16>();
+    }
 }

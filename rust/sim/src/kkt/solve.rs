@@ -1,7 +1,7 @@
 //! The solves with a factorised `K` (`super`'s recursion, forwards and backwards, or the dense
 //! fallback's LU), the product with `K`, and the iterative refinement that combines them.
 
-use super::dense::{add_scaled, axpy_lanes, lanes, lanes_mut, lu_solve, row};
+use super::dense::{add_scaled, gemv_lanes, lanes, lanes_mut, lu_solve};
 use super::{StageKkt, LANES};
 use crate::simd::Simd;
 
@@ -52,7 +52,7 @@ impl StageKkt {
 
     /// The recursion's substitution for the columns `c0..c0 + L` of `b` (`w` columns stored
     /// row after row) into those of `x`, `L` at once: stage rows of `W` values, each of `L`
-    /// lanes (`axpy_lanes`), every operation along a row of a block, of its transpose where
+    /// lanes (`gemv_lanes`), every operation along a row of a block, of its transpose where
     /// the formula walks a column, or of `M`, which is exactly symmetric.
     #[inline(always)]
     fn substitute_block<const W: usize, const L: usize>(&mut self, b: &[f64], x: &mut [f64], w: usize, c0: usize) {
@@ -80,12 +80,8 @@ impl StageKkt {
                 for (o, v) in t.iter_mut().zip(lanes::<W, L>(&nxt.pv)) {
                     *o = neg(v);
                 }
-                for (j, v) in bt[..nx].iter().enumerate() {
-                    axpy_lanes(&mut t, v, row::<W>(&nxt.p_t, j), nx);
-                }
-                for (k, v) in t[..nx].iter().enumerate() {
-                    axpy_lanes(mv, v, row::<W>(c, k), st.nc);
-                }
+                gemv_lanes(&mut t, &bt[..nx], &nxt.p_t, nx, 1.0);
+                gemv_lanes(mv, &t[..nx], c, st.nc, 1.0);
             }
             let mv = *mv;
             let lv = lanes_mut::<W, L>(&mut st.lv);
@@ -94,9 +90,7 @@ impl StageKkt {
             let lv = *lv;
             let pv = lanes_mut::<W, L>(&mut st.pv);
             *pv = mv;
-            for (j, v) in lv[..nw].iter().enumerate() {
-                axpy_lanes(pv, &neg(v), row::<W>(&st.m, nx + j), nx);
-            }
+            gemv_lanes(pv, &lv[..nw], &st.m[nx * W..], nx, -1.0);
         }
         let mut z = [[0.0; L]; W];
         for k in 0..nx {
@@ -112,9 +106,7 @@ impl StageKkt {
             let st = &self.stages[i];
             let (n, off) = (st.n, self.offsets[i]);
             let mut stage = *lanes::<W, L>(&st.lv);
-            for (k, v) in z[..nx].iter().enumerate() {
-                axpy_lanes(&mut stage, &neg(v), row::<W>(&st.gain_t, k), n - nx);
-            }
+            gemv_lanes(&mut stage, &z[..nx], &st.gain_t, n - nx, -1.0);
             stage.copy_within(0..n - nx, nx);
             stage[..nx].copy_from_slice(&z[..nx]);
             for (r, v) in stage[..n].iter().enumerate() {
@@ -122,9 +114,7 @@ impl StageKkt {
             }
             if i == 0 {
                 t = *lanes::<W, L>(&st.mv);
-                for (j, v) in stage[..n].iter().enumerate() {
-                    axpy_lanes(&mut t, &neg(v), row::<W>(&st.m, j), nx);
-                }
+                gemv_lanes(&mut t, &stage[..n], &st.m, nx, -1.0);
                 for k in 0..nx {
                     put(self.init_rows[k], over(t[k], g[k]));
                 }
@@ -134,13 +124,9 @@ impl StageKkt {
                 for k in 0..nx {
                     zn[k] = over(get(self.dyn_rows[i * nx + k]), e[i * nx + k]);
                 }
-                for (j, v) in stage[..st.nc].iter().enumerate() {
-                    axpy_lanes(&mut zn, &neg(v), row::<W>(&st.c_t, j), nx);
-                }
+                gemv_lanes(&mut zn, &stage[..st.nc], &st.c_t, nx, -1.0);
                 t = *lanes::<W, L>(&nxt.pv);
-                for (j, v) in zn[..nx].iter().enumerate() {
-                    axpy_lanes(&mut t, &neg(v), row::<W>(&nxt.p_t, j), nx);
-                }
+                gemv_lanes(&mut t, &zn[..nx], &nxt.p_t, nx, -1.0);
                 for k in 0..nx {
                     put(self.dyn_rows[i * nx + k], over(t[k], e[i * nx + k]));
                 }
