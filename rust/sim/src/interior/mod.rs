@@ -174,8 +174,8 @@ impl<O: Oracle> Newton<O> {
         for c in 0..st.nz {
             jptr[c + 1] += jptr[c];
         }
-        Ok(Newton { st, oracle, assembly, kkt, ng, jorder, jptr, hnz: vec![0.0; n_h], data: vec![0.0; nnz], g: vec![0.0; ng], spare: None, delta: 0.0,
-                    work: Work::default() })
+        Ok(Newton { st, oracle, assembly, kkt, ng, jorder, jptr, hnz: vec![0.0; n_h], data: vec![0.0; nnz],
+                    g: vec![0.0; ng], spare: None, delta: 0.0, work: Work::default() })
     }
 
     /// The dimension of `K`: variables and equality rows.
