@@ -276,7 +276,7 @@ impl StageKkt {
             }
         }
         let mut piv = vec![0; n];
-        if !lu_factor(&mut a, n, n, &mut piv, false, &mut col_max) {
+        if !lu_factor(&mut a, n, n, &mut piv, false, &mut vec![0.0; n]) {
             return Err("K is singular".into());
         }
         Ok((a, piv, scale))
