@@ -111,6 +111,29 @@ fn step_to_boundary(value: &[f64], change: &[f64]) -> f64 {
     (TAU * m).min(1.0)
 }
 
+/// Some of the Jacobian's nonzeros (`nonzeros`, in their own order) by column, for `J' w` a
+/// column at a time: `order` each column's in their order, `ptr` where each column starts in it.
+struct Columns {
+    nonzeros: Vec<usize>,
+    order: Vec<usize>,
+    ptr: Vec<usize>,
+}
+
+impl Columns {
+    fn new(nonzeros: Vec<usize>, jcol: &[usize], nz: usize) -> Self {
+        let mut order = nonzeros.clone();
+        order.sort_by_key(|&k| jcol[k]); // stable: each column's nonzeros keep their order
+        let mut ptr = vec![0; nz + 1];
+        for &k in &nonzeros {
+            ptr[jcol[k] + 1] += 1;
+        }
+        for c in 0..nz {
+            ptr[c + 1] += ptr[c];
+        }
+        Columns { nonzeros, order, ptr }
+    }
+}
+
 /// Newton's method on `P_j` for one structure, its oracle and KKT factorisation.
 pub struct Newton<O: Oracle> {
     st: Structure,
@@ -118,10 +141,9 @@ pub struct Newton<O: Oracle> {
     assembly: Assembly,
     kkt: StageKkt,
     ng: usize,
-    /// The Jacobian's nonzeros by column (`jorder`, each column's in their own order) and
-    /// where each variable's start in it (`jptr`), for `J' w` a column at a time.
-    jorder: Vec<usize>,
-    jptr: Vec<usize>,
+    /// The Jacobian's nonzeros, all of them and those on the inequality rows.
+    all: Columns,
+    ineq: Columns,
     hnz: Vec<f64>,
     data: Vec<f64>,
     /// The values of `g` at the last point evaluated, and a discarded point whose buffers the
@@ -165,16 +187,11 @@ impl<O: Oracle> Newton<O> {
         }
         assembly.check(n_h, n_j, m)?;
         let nnz = kkt.nnz();
-        let mut jorder: Vec<usize> = (0..n_j).collect();
-        jorder.sort_by_key(|&k| st.jcol[k]); // stable: each column's nonzeros keep their order
-        let mut jptr = vec![0; st.nz + 1];
-        for &c in &st.jcol {
-            jptr[c + 1] += 1;
-        }
-        for c in 0..st.nz {
-            jptr[c + 1] += jptr[c];
-        }
-        Ok(Newton { st, oracle, assembly, kkt, ng, jorder, jptr, hnz: vec![0.0; n_h], data: vec![0.0; nnz],
+        let mut inequality = vec![false; ng];
+        st.rows.iter().for_each(|&r| inequality[r] = true);
+        let all = Columns::new((0..n_j).collect(), &st.jcol, st.nz);
+        let ineq = Columns::new((0..n_j).filter(|&k| inequality[st.jrow[k]]).collect(), &st.jcol, st.nz);
+        Ok(Newton { st, oracle, assembly, kkt, ng, all, ineq, hnz: vec![0.0; n_h], data: vec![0.0; nnz],
                     g: vec![0.0; ng], spare: None, delta: 0.0, work: Work::default() })
     }
 
@@ -238,7 +255,10 @@ impl<O: Oracle> Newton<O> {
         };
         let mut lam = lam.to_vec();
         let (mut nu, mut last) = (0.0f64, f64::INFINITY);
-        let mut norm = self.ip_norm(&pt, &lam, &s, &beta, mu);
+        // The stationarity residual at `pt` with `lam` and `beta`, kept from the line search
+        // where the step left `beta` as it tried it.
+        let mut r_z = self.stationarity(&pt, &lam, &beta).0;
+        let mut norm = self.ip_norm(&r_z, &pt, &s, &beta, mu);
         let mut ex = None;
         let mut it = 0;
         while it <= max_iter {
@@ -252,13 +272,12 @@ impl<O: Oracle> Newton<O> {
             if it == max_iter {
                 break;
             }
-            let (r_z, _) = self.stationarity(&pt, &lam, &beta);
             let r_c: Vec<f64> = pt.d.iter().zip(&s).map(|(d, s)| d - s).collect();
             if mu > eps1 {
                 let comp = beta.iter().zip(&s).fold(0.0f64, |m, (b, s)| m.max((b * s - mu).abs()));
                 if inf_norm(&r_z).max(inf_norm(&pt.h_eq)).max(inf_norm(&r_c)).max(comp) <= 10.0 * mu {
                     mu = (mu / 10.0).max(eps1);
-                    norm = self.ip_norm(&pt, &lam, &s, &beta, mu);
+                    norm = self.ip_norm(&r_z, &pt, &s, &beta, mu);
                 }
             }
             let sigma: Vec<f64> = beta.iter().zip(&s).map(|(b, s)| b / s).collect();
@@ -296,16 +315,19 @@ impl<O: Oracle> Newton<O> {
                     }
                     break;
                 }
-                Some((alpha, trial, t_norm)) => {
+                Some((alpha, trial, t_norm, t_r_z)) => {
                     for (l, d) in lam.iter_mut().zip(dlam) {
                         *l += alpha * d;
                     }
+                    let mut kept = true;
                     for i in 0..m {
                         s[i] = if trial.d[i] > 0.0 { trial.d[i] } else { s[i] + alpha * ds[i] };
                         beta[i] = beta_t[i].max(mu / (KAPPA * s[i])).min(KAPPA * mu / s[i]);
+                        kept &= beta[i] == beta_t[i];
                     }
                     self.spare = Some(std::mem::replace(&mut pt, trial));
                     norm = t_norm;
+                    r_z = if kept { t_r_z } else { self.stationarity(&pt, &lam, &beta).0 };
                 }
             }
             it += 1;

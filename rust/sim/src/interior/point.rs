@@ -2,7 +2,7 @@
 //! functions, the start moved inside, and the residuals of the barrier problem and of the
 //! interior-point iteration.
 
-use super::{Failure, Newton, Oracle};
+use super::{Columns, Failure, Newton, Oracle};
 use std::time::Instant;
 
 const STALL: f64 = 1e-5; // smallest rounding level of |r|_inf at which Newton may stop
@@ -37,10 +37,11 @@ pub(super) fn inf_norm(v: &[f64]) -> f64 {
 }
 
 impl<O: Oracle> Newton<O> {
-    /// `J' w`, a column at a time (each sum in the nonzeros' order).
-    pub(super) fn jt(&self, jnz: &[f64], w: &[f64]) -> Vec<f64> {
-        let (rows, order) = (&self.st.jrow, &self.jorder);
-        self.jptr.windows(2).map(|c| order[c[0]..c[1]].iter().fold(0.0, |acc, &k| acc + jnz[k] * w[rows[k]])).collect()
+    /// `J' w`, a column at a time (each sum in the nonzeros' order), over the nonzeros of
+    /// `cols` (`Newton::all` or, where `w` is zero on the equality rows, `Newton::ineq`).
+    pub(super) fn jt(&self, jnz: &[f64], w: &[f64], cols: &Columns) -> Vec<f64> {
+        let rows = &self.st.jrow;
+        cols.ptr.windows(2).map(|c| cols.order[c[0]..c[1]].iter().fold(0.0, |acc, &k| acc + jnz[k] * w[rows[k]])).collect()
     }
 
     /// A point to evaluate, on the buffers of the last one discarded (`Newton::spare`) if any.
@@ -140,7 +141,7 @@ impl<O: Oracle> Newton<O> {
     /// `grad_z (f + eps2/2 |z - zc|^2 + lam' h_eq - beta' d)` and the multipliers on `g`.
     pub(super) fn stationarity(&self, pt: &Point, lam: &[f64], beta: &[f64]) -> (Vec<f64>, Vec<f64>) {
         let on_g = self.on_g(lam, beta);
-        let mut out = self.jt(&pt.jnz, &on_g);
+        let mut out = self.jt(&pt.jnz, &on_g, &self.all);
         let n_in = self.n_in();
         for (o, g) in out.iter_mut().zip(&pt.grad0) {
             *o += g;
@@ -159,7 +160,8 @@ impl<O: Oracle> Newton<O> {
         for (k, &r) in self.st.rows.iter().enumerate() {
             w[r] += sv[k];
         }
-        let mut out = self.jt(jnz, &w);
+        // Adding the equality rows' products with zero would change no bit of the sums.
+        let mut out = self.jt(jnz, &w, &self.ineq);
         for (k, &var) in self.st.xb.iter().enumerate() {
             out[var] += sv[n_in + k];
         }
@@ -168,9 +170,9 @@ impl<O: Oracle> Newton<O> {
 
     /// The change of the distances along `dz`, linearised.
     pub(super) fn distance_change(&self, pt: &Point, dz: &[f64]) -> Vec<f64> {
-        let mut jdz = vec![0.0; self.ng];
-        for ((&r, &c), &v) in self.st.jrow.iter().zip(&self.st.jcol).zip(&pt.jnz) {
-            jdz[r] += v * dz[c];
+        let (mut jdz, st) = (vec![0.0; self.ng], &self.st);
+        for &k in &self.ineq.nonzeros {
+            jdz[st.jrow[k]] += pt.jnz[k] * dz[st.jcol[k]];
         }
         let values = self.st.rows.iter().map(|&r| jdz[r]).chain(self.st.xb.iter().map(|&v| dz[v]));
         values.zip(&self.st.sign).map(|(v, s)| s * v).collect()
@@ -204,11 +206,11 @@ impl<O: Oracle> Newton<O> {
         })
     }
 
-    /// Norm of the interior-point residual: stationarity, `h_eq`, `d - s`, `beta - mu / s`.
-    pub(super) fn ip_norm(&self, pt: &Point, lam: &[f64], s: &[f64], beta: &[f64], mu: f64) -> f64 {
-        let (r_z, _) = self.stationarity(pt, lam, beta);
+    /// Norm of the interior-point residual: stationarity `r_z` (`stationarity` at `pt` with
+    /// these `beta`), `h_eq`, `d - s`, `beta - mu / s`.
+    pub(super) fn ip_norm(&self, r_z: &[f64], pt: &Point, s: &[f64], beta: &[f64], mu: f64) -> f64 {
         let gap = pt.d.iter().zip(s).map(|(d, s)| d - s);
         let comp = beta.iter().zip(s).map(|(b, s)| b - mu / s);
-        norm2(r_z.into_iter().chain(pt.h_eq.iter().copied()).chain(gap).chain(comp))
+        norm2(r_z.iter().copied().chain(pt.h_eq.iter().copied()).chain(gap).chain(comp))
     }
 }

@@ -45,20 +45,26 @@ impl<O: Oracle> Newton<O> {
         }
     }
 
-    /// Backtracking from the fraction-to-boundary step: `(alpha, point, norm)` or `None`.
+    /// Backtracking from the fraction-to-boundary step: `(alpha, point, norm, stationarity
+    /// residual)` or `None`.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn line_search(&mut self, pt: &Point, lam: &[f64], s: &[f64], beta_t: &[f64], norm: f64,
                    step: (&[f64], &[f64], &[f64]), nu: f64, mu: f64, p: &[f64], zc: &[f64])
-                   -> Result<Option<(f64, Point, f64)>, Failure> {
+                   -> Result<Option<(f64, Point, f64, Vec<f64>)>, Failure> {
         let (dz, dlam, ds) = step;
         let l1 = |pt: &Point, s: &[f64]| -> f64 {
             pt.h_eq.iter().map(|h| h.abs()).sum::<f64>() + pt.d.iter().zip(s).map(|(d, s)| (d - s).abs()).sum::<f64>()
         };
         let log_s = |s: &[f64]| s.iter().map(|v| v.ln()).sum::<f64>();
-        let infeas = l1(pt, s);
-        let merit = pt.f0 - mu * log_s(s) + nu * infeas;
-        let slope = pt.grad0.iter().zip(dz).map(|(g, d)| g * d).sum::<f64>()
-            - mu * ds.iter().zip(s).map(|(d, s)| d / s).sum::<f64>() - nu * infeas;
+        // The merit and its slope at `pt`, computed at the first trial that the residual's
+        // decrease does not accept (their logarithms are most of a trial's own work).
+        let mut at_pt = None;
+        let merit_slope = || {
+            let infeas = l1(pt, s);
+            let slope = pt.grad0.iter().zip(dz).map(|(g, d)| g * d).sum::<f64>()
+                - mu * ds.iter().zip(s).map(|(d, s)| d / s).sum::<f64>() - nu * infeas;
+            (pt.f0 - mu * log_s(s) + nu * infeas, slope)
+        };
         let longest = step_to_boundary(s, ds);
         let mut alpha = longest;
         let mut trial = self.blank();
@@ -68,10 +74,14 @@ impl<O: Oracle> Newton<O> {
                 Some(t) => {
                     let s_t: Vec<f64> = s.iter().zip(ds).map(|(s, d)| s + alpha * d).collect();
                     let lam_t: Vec<f64> = lam.iter().zip(dlam).map(|(l, d)| l + alpha * d).collect();
-                    let t_norm = self.ip_norm(&t, &lam_t, &s_t, beta_t, mu);
-                    let t_merit = t.f0 - mu * log_s(&s_t) + nu * l1(&t, &s_t);
-                    if t_norm <= (1.0 - 1e-4 * alpha) * norm || (slope < 0.0 && t_merit <= merit + 1e-4 * alpha * slope) {
-                        return Ok(Some((alpha, t, t_norm)));
+                    let r_z = self.stationarity(&t, &lam_t, beta_t).0;
+                    let t_norm = self.ip_norm(&r_z, &t, &s_t, beta_t, mu);
+                    let accept = t_norm <= (1.0 - 1e-4 * alpha) * norm || {
+                        let (merit, slope) = *at_pt.get_or_insert_with(merit_slope);
+                        slope < 0.0 && t.f0 - mu * log_s(&s_t) + nu * l1(&t, &s_t) <= merit + 1e-4 * alpha * slope
+                    };
+                    if accept {
+                        return Ok(Some((alpha, t, t_norm, r_z)));
                     }
                     trial = t;
                 }

@@ -40,6 +40,7 @@ pub(super) fn lu_factor(a: &mut [f64], n: usize, stride: usize, piv: &mut [usize
 }
 
 /// `y += a x`.
+#[inline(always)]
 pub(super) fn add_scaled(y: &mut [f64], a: f64, x: &[f64]) {
     y.iter_mut().zip(x).for_each(|(o, v)| *o += a * v);
 }

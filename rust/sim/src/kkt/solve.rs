@@ -135,8 +135,22 @@ impl StageKkt {
         }
     }
 
-    /// `out = K X` for the last factorised `K`, `X` of `w` columns stored row after row.
+    /// `out = K X` for the last factorised `K`, `X` of `w` columns stored row after row, on
+    /// this `K`'s vector path.
     pub(super) fn multiply(&self, x: &[f64], w: usize, out: &mut [f64]) {
+        match self.simd {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `simd::selected` picks only a path that this CPU runs.
+            Simd::Avx512 => unsafe { multiply_avx512(self, x, w, out) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above.
+            Simd::Avx2 => unsafe { multiply_avx2(self, x, w, out) },
+            _ => self.multiply_rows(x, w, out),
+        }
+    }
+
+    #[inline(always)]
+    fn multiply_rows(&self, x: &[f64], w: usize, out: &mut [f64]) {
         out.fill(0.0);
         for c in 0..self.dim {
             for idx in self.indptr[c]..self.indptr[c + 1] {
@@ -182,4 +196,16 @@ unsafe fn substitute_avx512<const W: usize, const L: usize>(k: &mut StageKkt, b:
 #[target_feature(enable = "avx2")]
 unsafe fn substitute_avx2<const W: usize, const L: usize>(k: &mut StageKkt, b: &[f64], x: &mut [f64], w: usize, c0: usize) {
     k.substitute_block::<W, L>(b, x, w, c0)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn multiply_avx512(k: &StageKkt, x: &[f64], w: usize, out: &mut [f64]) {
+    k.multiply_rows(x, w, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn multiply_avx2(k: &StageKkt, x: &[f64], w: usize, out: &mut [f64]) {
+    k.multiply_rows(x, w, out)
 }
