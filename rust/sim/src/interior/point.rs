@@ -73,7 +73,9 @@ impl<O: Oracle> Newton<O> {
             *h = g[r] - b;
         }
         pt.f0 = f + st.eps2 / 2.0 * sq;
-        let finite = pt.jnz.iter().chain(&pt.d).chain(&pt.grad0).chain(&pt.h_eq).all(|v| v.is_finite()) && pt.f0.is_finite();
+        // Folds, not `all` over a chain: no branch per value, so they vectorise.
+        let all_finite = |v: &[f64]| v.iter().fold(true, |ok, v| ok & v.is_finite());
+        let finite = all_finite(&pt.jnz) && all_finite(&pt.d) && all_finite(&pt.grad0) && all_finite(&pt.h_eq) && pt.f0.is_finite();
         if finite {
             return Ok(Some(pt));
         }
