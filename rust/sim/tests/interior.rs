@@ -1,7 +1,7 @@
 //! Newton's method on `P_j` (`interior`) on a three-stage toy problem.
 
 use admpcc_sim::interior::{Failure, Newton, Oracle, Structure};
-use admpcc_sim::kkt::{Assembly, StageKkt};
+use admpcc_sim::kkt::{Assembly, Outer, StageKkt};
 use std::collections::BTreeMap;
 
 /// Three stages `(z_i, w_i)` of one state and one input: `z_0 = 1`, `z_{i+1} = z_i + w_i +
@@ -77,7 +77,7 @@ fn newton(eps2: f64, bent: bool) -> Newton<Toy> {
         indptr[c] = indptr[c].max(indptr[c - 1]);
     }
     let slot = entries.iter().map(|&(r, c)| pos[&(c, r)]).collect();
-    let assembly = Assembly { hused: (0..6).collect(), hoff: vec![], outer: vec![[7, 7, 0]], bounded: vec![5], nz: 6,
+    let assembly = Assembly { hused: (0..6).collect(), hoff: vec![], outer: Outer::from_columns(&[7], &[7], &[0]).unwrap(), bounded: vec![5], nz: 6,
                               eps2, jeq, slot, nnz: indices.len() };
     let kkt = StageKkt::new(9, indptr, indices, vec![0, 2, 4, 6], 1, vec![6, 8], vec![7]).unwrap();
     Newton::new(st, Toy { bent }, assembly, kkt).unwrap()

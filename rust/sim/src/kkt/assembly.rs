@@ -5,13 +5,13 @@
 /// `admpcc.smoothed.KKTMatrix` builds from the patterns. The values, in this order, each add into
 /// `K`'s nonzero `slot[j]`: `hnz[hused]`, their off-diagonal part again (`hoff`, the other
 /// triangle), `sigma_k jnz_a jnz_b` for each `(a, b, k)` of `outer` (the barrier's outer
-/// products on the rows of `g`), the diagonal `eps2 + sum of sigma over the bounds of each
+/// products on the rows of `g`: `Outer`), the diagonal `eps2 + sum of sigma over the bounds of each
 /// variable`, and the equality rows' Jacobian `jnz[jeq]` twice (`J` and `J'`).
 #[derive(Clone, Debug)]
 pub struct Assembly {
     pub hused: Vec<usize>,
     pub hoff: Vec<usize>,
-    pub outer: Vec<[usize; 3]>,
+    pub outer: Outer,
     pub bounded: Vec<usize>,
     pub nz: usize,
     pub eps2: f64,
@@ -20,14 +20,48 @@ pub struct Assembly {
     pub nnz: usize,
 }
 
-impl Assembly {
-    /// The outer products' triples `(a, b, k)` from three columns of one length.
-    pub fn outer_from_columns(a: &[usize], b: &[usize], k: &[usize]) -> Result<Vec<[usize; 3]>, String> {
+/// The barrier's outer products, row after row: for each `[k, lo, hi]` of `rows`, the pairs
+/// `(a, b)` of the row's Jacobian nonzeros `nonzeros[lo..hi]`, `a` the outer loop, each
+/// product `(sigma_k jnz_a) jnz_b`.
+#[derive(Clone, Debug)]
+pub struct Outer {
+    rows: Vec<[usize; 3]>,
+    nonzeros: Vec<usize>,
+}
+
+impl Outer {
+    /// The products from their triples `(a, b, k)`, given as three columns of one length: each
+    /// row `k`'s in one run, all pairs of its nonzeros with `a` the outer loop (the order of
+    /// `admpcc.smoothed.KKTMatrix`).
+    pub fn from_columns(a: &[usize], b: &[usize], k: &[usize]) -> Result<Outer, String> {
         if a.len() != b.len() || a.len() != k.len() {
             return Err("outer_a, outer_b and outer_k differ in length".into());
         }
-        Ok((0..a.len()).map(|i| [a[i], b[i], k[i]]).collect())
+        let mut out = Outer { rows: Vec::new(), nonzeros: Vec::new() };
+        let mut at = 0;
+        while at < a.len() {
+            let n = a[at..].iter().zip(&k[at..]).take_while(|&(&ai, &ki)| ai == a[at] && ki == k[at]).count();
+            let (lo, nonzeros) = (out.nonzeros.len(), &b[at..at + n]);
+            let square = at + n * n <= a.len() && (0..n * n).all(|i| {
+                (a[at + i], b[at + i], k[at + i]) == (nonzeros[i / n], nonzeros[i % n], k[at])
+            });
+            if !square {
+                return Err(format!("outer products from triple {at} on are not all pairs of one row's nonzeros"));
+            }
+            out.nonzeros.extend_from_slice(nonzeros);
+            out.rows.push([k[at], lo, lo + n]);
+            at += n * n;
+        }
+        Ok(out)
     }
+
+    /// The number of products.
+    fn len(&self) -> usize {
+        self.rows.iter().map(|&[_, lo, hi]| (hi - lo) * (hi - lo)).sum()
+    }
+}
+
+impl Assembly {
 
     /// `K`'s nonzeros (`nnz` values) from `hnz`, `jnz` and `sigma`, after `check`ing their sizes.
     pub fn checked_assemble(&self, hnz: &[f64], jnz: &[f64], sigma: &[f64]) -> Result<Vec<f64>, String> {
@@ -43,7 +77,7 @@ impl Assembly {
         let n_in = n_s.checked_sub(self.bounded.len()).ok_or("fewer barrier weights than bounds")?;
         let ok = self.slot.len() == values && self.slot.iter().all(|&s| s < self.nnz)
             && self.hused.iter().all(|&h| h < n_h) && self.hoff.iter().all(|&h| h < self.hused.len())
-            && self.outer.iter().all(|&[a, b, k]| a < n_j && b < n_j && k < n_in)
+            && self.outer.rows.iter().all(|&[k, _, _]| k < n_in) && self.outer.nonzeros.iter().all(|&a| a < n_j)
             && self.bounded.iter().all(|&v| v < self.nz) && self.jeq.iter().all(|&e| e < n_j);
         if ok { Ok(()) } else { Err("the assembly map does not fit the sizes of hnz, jnz and sigma".into()) }
     }
@@ -67,7 +101,13 @@ impl Assembly {
         let mut put = |v: f64| data[*slots.next().unwrap()] += v;
         self.hused.iter().for_each(|&h| put(hnz[h]));
         self.hoff.iter().for_each(|&o| put(hnz[self.hused[o]]));
-        self.outer.iter().for_each(|&[a, b, k]| put(sigma[k] * jnz[a] * jnz[b]));
+        for &[k, lo, hi] in &self.outer.rows {
+            let nonzeros = &self.outer.nonzeros[lo..hi];
+            for &a in nonzeros {
+                let t = sigma[k] * jnz[a];
+                nonzeros.iter().for_each(|&b| put(t * jnz[b]));
+            }
+        }
         diag.iter().for_each(|&v| put(v));
         for _ in 0..2 {
             self.jeq.iter().for_each(|&e| put(jnz[e]));
@@ -82,7 +122,7 @@ mod tests {
     /// One variable with a bound and one equality row: `K = [[h + eps2 + sigma_b, j], [j, 0]]`,
     /// plus the barrier's outer product `sigma_0 j j` on the variable.
     fn small() -> Assembly {
-        Assembly { hused: vec![0], hoff: vec![], outer: Assembly::outer_from_columns(&[0], &[0], &[0]).unwrap(),
+        Assembly { hused: vec![0], hoff: vec![], outer: Outer::from_columns(&[0], &[0], &[0]).unwrap(),
                    bounded: vec![0], nz: 1, eps2: 0.5, jeq: vec![0], slot: vec![0, 0, 0, 1, 2], nnz: 3 }
     }
 
@@ -94,6 +134,10 @@ mod tests {
         assert_eq!(a.diagonal(), &[0]);
         assert!(a.checked_assemble(&[2.0], &[3.0], &[4.0]).is_err(), "one sigma too few for the row");
         assert!(a.checked_assemble(&[], &[3.0], &[0.25, 4.0]).is_err());
-        assert!(Assembly::outer_from_columns(&[0, 1], &[0], &[0]).unwrap_err().contains("differ in length"));
+        assert!(Outer::from_columns(&[0, 1], &[0], &[0]).unwrap_err().contains("differ in length"));
+        let two = Outer::from_columns(&[3, 3, 5, 5, 1], &[3, 5, 3, 5, 1], &[0, 0, 0, 0, 1]).unwrap();
+        assert_eq!((two.len(), two.rows.len()), (5, 2));
+        assert!(Outer::from_columns(&[3, 3, 5, 5], &[3, 5, 5, 3], &[0; 4]).is_err(), "not the pairs in order");
+        assert!(Outer::from_columns(&[3, 3, 5], &[3, 5, 3], &[0; 3]).is_err(), "a pair missing");
     }
 }

@@ -43,7 +43,7 @@ mod dense;
 mod riccati;
 mod solve;
 
-pub use assembly::Assembly;
+pub use assembly::{Assembly, Outer};
 use crate::simd::Simd;
 use dense::lu_factor;
 

@@ -7,7 +7,7 @@
 use super::convert::{err, failure, item, values, vector, ArrayIn, SingularKKT};
 use crate::casadi::NlpFunctions;
 use crate::interior::{Failure, Newton, Solution, Structure};
-use crate::kkt::{Assembly, StageKkt};
+use crate::kkt::{Assembly, Outer, StageKkt};
 use numpy::{IntoPyArray, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyOSError;
 use pyo3::prelude::*;
@@ -31,7 +31,7 @@ impl Kkt {
                                    item(pattern, "initial")?).map_err(err)?;
         let (a, b, k): (Vec<usize>, Vec<usize>, Vec<usize>) =
             (item(assembly, "outer_a")?, item(assembly, "outer_b")?, item(assembly, "outer_k")?);
-        let outer = Assembly::outer_from_columns(&a, &b, &k).map_err(err)?;
+        let outer = Outer::from_columns(&a, &b, &k).map_err(err)?;
         let assembly = Assembly { hused: item(assembly, "hused")?, hoff: item(assembly, "hoff")?, outer,
                                   bounded: item(assembly, "bounded")?, nz: item(assembly, "nz")?,
                                   eps2: item(assembly, "eps2")?, jeq: item(assembly, "jeq")?,
