@@ -16,7 +16,7 @@
 //!   the iteration then has to undo. Then `s = max(d(z), floor)` and `beta` from the given
 //!   `beta`, else the solver's `dual`, at least `mu / s`.
 //! - Continuation (`mu0`): the barrier starts at `mu0` and is divided by 10 whenever the
-//!   residual of its problem is below `10 mu`, down to `eps1`. Its start first moves each slack
+//!   residual of its problem is below `DECREASE mu`, down to `eps1`. Its start first moves each slack
 //!   `s < mu / beta` out to `mu / beta` where that move is less than `widen`, so that the rows
 //!   held by large multipliers begin on its central path. Above `eps1` the Hessian is evaluated
 //!   every `CONTINUATION_HESSIAN_EVERY` steps.
@@ -44,6 +44,10 @@ const KAPPA: f64 = 1e10; // how far beta may stray from mu / s
 // exact Hessian; above it, one Hessian serves this many steps (a cheaper step that still
 // follows the path).
 const CONTINUATION_HESSIAN_EVERY: usize = 3;
+// The barrier falls once its problem's residual is below this many mu: far looser than IPOPT's
+// 10, since the problems above eps1 only keep the iterates off the boundary on the way down and
+// their solutions are never used; the last one, at eps1, is solved to `tol`.
+const DECREASE: f64 = 1e3;
 
 /// The functions of the NLP: `f`, its gradient, `g` with its Jacobian's nonzeros, the
 /// Lagrangian's Hessian nonzeros for multipliers `on_g` on `g` (cost weight 1).
@@ -275,7 +279,7 @@ impl<O: Oracle> Newton<O> {
             let r_c: Vec<f64> = pt.d.iter().zip(&s).map(|(d, s)| d - s).collect();
             if mu > eps1 {
                 let comp = beta.iter().zip(&s).fold(0.0f64, |m, (b, s)| m.max((b * s - mu).abs()));
-                if inf_norm(&r_z).max(inf_norm(&pt.h_eq)).max(inf_norm(&r_c)).max(comp) <= 10.0 * mu {
+                if inf_norm(&r_z).max(inf_norm(&pt.h_eq)).max(inf_norm(&r_c)).max(comp) <= DECREASE * mu {
                     mu = (mu / 10.0).max(eps1);
                     norm = self.ip_norm(&r_z, &pt, &s, &beta, mu);
                 }
@@ -315,7 +319,7 @@ impl<O: Oracle> Newton<O> {
                     }
                     break;
                 }
-                Some((alpha, trial, t_norm, t_r_z)) => {
+                Some(step::Accepted { alpha, point: trial, norm: t_norm, r_z: t_r_z }) => {
                     for (l, d) in lam.iter_mut().zip(dlam) {
                         *l += alpha * d;
                     }

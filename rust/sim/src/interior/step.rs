@@ -14,6 +14,15 @@ const DELTA_DOWN: f64 = 1.0 / 3.0;
 const DELTA_MIN: f64 = 1e-20;
 const DELTA_MAX: f64 = 1e40;
 
+/// A step the line search accepts: its length, the point it reaches, the interior-point
+/// residual's norm there and the stationarity residual in it (`Newton::ip_norm`'s).
+pub(super) struct Accepted {
+    pub(super) alpha: f64,
+    pub(super) point: Point,
+    pub(super) norm: f64,
+    pub(super) r_z: Vec<f64>,
+}
+
 impl<O: Oracle> Newton<O> {
     /// Factorises `K` (in `self.data`), its Hessian block shifted by `delta I` where that is
     /// needed for the inertia of a minimum (IPOPT's inertia correction: the step is then a
@@ -45,12 +54,11 @@ impl<O: Oracle> Newton<O> {
         }
     }
 
-    /// Backtracking from the fraction-to-boundary step: `(alpha, point, norm, stationarity
-    /// residual)` or `None`.
+    /// Backtracking from the fraction-to-boundary step: the step it accepts, or `None`.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn line_search(&mut self, pt: &Point, lam: &[f64], s: &[f64], beta_t: &[f64], norm: f64,
                    step: (&[f64], &[f64], &[f64]), nu: f64, mu: f64, p: &[f64], zc: &[f64])
-                   -> Result<Option<(f64, Point, f64, Vec<f64>)>, Failure> {
+                   -> Result<Option<Accepted>, Failure> {
         let (dz, dlam, ds) = step;
         let l1 = |pt: &Point, s: &[f64]| -> f64 {
             pt.h_eq.iter().map(|h| h.abs()).sum::<f64>() + pt.d.iter().zip(s).map(|(d, s)| (d - s).abs()).sum::<f64>()
@@ -81,7 +89,7 @@ impl<O: Oracle> Newton<O> {
                         slope < 0.0 && t.f0 - mu * log_s(&s_t) + nu * l1(&t, &s_t) <= merit + 1e-4 * alpha * slope
                     };
                     if accept {
-                        return Ok(Some((alpha, t, t_norm, r_z)));
+                        return Ok(Some(Accepted { alpha, point: t, norm: t_norm, r_z }));
                     }
                     trial = t;
                 }
