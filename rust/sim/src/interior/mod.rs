@@ -16,9 +16,9 @@
 //!   the iteration then has to undo. Then `s = max(d(z), floor)` and `beta` from the given
 //!   `beta`, else the solver's `dual`, at least `mu / s`.
 //! - Continuation (`mu0`): the barrier starts at `mu0` and is divided by 10 whenever the
-//!   residual of its problem is below `DECREASE mu`, down to `eps1`. Its start first moves each slack
-//!   `s < mu / beta` out to `mu / beta` where that move is less than `widen`, so that the rows
-//!   held by large multipliers begin on its central path. Above `eps1` the Hessian is evaluated
+//!   residual of its problem is below `DECREASE mu`, down to `eps1`. Its start first moves each
+//!   slack `s < mu / beta` out to `mu / beta` where that move is less than `widen`, so that the
+//!   rows held by large multipliers begin on its central path. Above `eps1` the Hessian is evaluated
 //!   every `CONTINUATION_HESSIAN_EVERY` steps.
 //! - Step: `K` with the barrier weights `beta / s` and the Hessian at the primal multipliers
 //!   `mu / s`, with IPOPT's inertia correction (`step.rs`); fraction to the boundary `TAU` on `s`
