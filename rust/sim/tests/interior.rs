@@ -77,8 +77,9 @@ fn newton(eps2: f64, bent: bool) -> Newton<Toy> {
         indptr[c] = indptr[c].max(indptr[c - 1]);
     }
     let slot = entries.iter().map(|&(r, c)| pos[&(c, r)]).collect();
-    let assembly = Assembly { hused: (0..6).collect(), hoff: vec![], outer: Outer::from_columns(&[7], &[7], &[0]).unwrap(), bounded: vec![5], nz: 6,
-                              eps2, jeq, slot, nnz: indices.len() };
+    let outer = Outer::from_columns(&[7], &[7], &[0]).unwrap();
+    let assembly = Assembly { hused: (0..6).collect(), hoff: vec![], outer, bounded: vec![5], nz: 6, eps2, jeq, slot,
+                              nnz: indices.len() };
     let kkt = StageKkt::new(9, indptr, indices, vec![0, 2, 4, 6], 1, vec![6, 8], vec![7]).unwrap();
     Newton::new(st, Toy { bent }, assembly, kkt).unwrap()
 }

@@ -18,8 +18,8 @@
 //! - Continuation (`mu0`): the barrier starts at `mu0` and is divided by 10 whenever the
 //!   residual of its problem is below `DECREASE mu`, down to `eps1`. Its start first moves each
 //!   slack `s < mu / beta` out to `mu / beta` where that move is less than `widen`, so that the
-//!   rows held by large multipliers begin on its central path. Above `eps1` the Hessian is evaluated
-//!   every `CONTINUATION_HESSIAN_EVERY` steps.
+//!   rows held by large multipliers begin on its central path. Above `eps1` the Hessian is
+//!   evaluated every `CONTINUATION_HESSIAN_EVERY` steps.
 //! - Step: `K` with the barrier weights `beta / s` and the Hessian at the primal multipliers
 //!   `mu / s`, with IPOPT's inertia correction (`step.rs`); fraction to the boundary `TAU` on `s`
 //!   (primal) and `beta` (dual, not backtracked); backtracking until the residual norm or the
@@ -115,26 +115,25 @@ fn step_to_boundary(value: &[f64], change: &[f64]) -> f64 {
     (TAU * m).min(1.0)
 }
 
-/// Some of the Jacobian's nonzeros (`nonzeros`, in their own order) by column, for `J' w` a
-/// column at a time: `order` each column's in their order, `ptr` where each column starts in it.
+/// Some of the Jacobian's nonzeros by column, for `J' w` a column at a time: `order` each
+/// column's in their own order, `ptr` where each column starts in it.
 struct Columns {
-    nonzeros: Vec<usize>,
     order: Vec<usize>,
     ptr: Vec<usize>,
 }
 
 impl Columns {
-    fn new(nonzeros: Vec<usize>, jcol: &[usize], nz: usize) -> Self {
-        let mut order = nonzeros.clone();
+    fn new(nonzeros: &[usize], jcol: &[usize], nz: usize) -> Self {
+        let mut order = nonzeros.to_vec();
         order.sort_by_key(|&k| jcol[k]); // stable: each column's nonzeros keep their order
         let mut ptr = vec![0; nz + 1];
-        for &k in &nonzeros {
+        for &k in nonzeros {
             ptr[jcol[k] + 1] += 1;
         }
         for c in 0..nz {
             ptr[c + 1] += ptr[c];
         }
-        Columns { nonzeros, order, ptr }
+        Columns { order, ptr }
     }
 }
 
@@ -145,9 +144,11 @@ pub struct Newton<O: Oracle> {
     assembly: Assembly,
     kkt: StageKkt,
     ng: usize,
-    /// The Jacobian's nonzeros, all of them and those on the inequality rows.
+    /// The Jacobian's nonzeros by column, all of them and those on the inequality rows, and
+    /// the latter in their own order (`jin`).
     all: Columns,
     ineq: Columns,
+    jin: Vec<usize>,
     hnz: Vec<f64>,
     data: Vec<f64>,
     /// The values of `g` at the last point evaluated, and a discarded point whose buffers the
@@ -193,9 +194,10 @@ impl<O: Oracle> Newton<O> {
         let nnz = kkt.nnz();
         let mut inequality = vec![false; ng];
         st.rows.iter().for_each(|&r| inequality[r] = true);
-        let all = Columns::new((0..n_j).collect(), &st.jcol, st.nz);
-        let ineq = Columns::new((0..n_j).filter(|&k| inequality[st.jrow[k]]).collect(), &st.jcol, st.nz);
-        Ok(Newton { st, oracle, assembly, kkt, ng, all, ineq, hnz: vec![0.0; n_h], data: vec![0.0; nnz],
+        let jin: Vec<usize> = (0..n_j).filter(|&k| inequality[st.jrow[k]]).collect();
+        let all = Columns::new(&(0..n_j).collect::<Vec<_>>(), &st.jcol, st.nz);
+        let ineq = Columns::new(&jin, &st.jcol, st.nz);
+        Ok(Newton { st, oracle, assembly, kkt, ng, all, ineq, jin, hnz: vec![0.0; n_h], data: vec![0.0; nnz],
                     g: vec![0.0; ng], spare: None, delta: 0.0, work: Work::default() })
     }
 

@@ -75,7 +75,8 @@ impl<O: Oracle> Newton<O> {
         pt.f0 = f + st.eps2 / 2.0 * sq;
         // Folds, not `all` over a chain: no branch per value, so they vectorise.
         let all_finite = |v: &[f64]| v.iter().fold(true, |ok, v| ok & v.is_finite());
-        let finite = all_finite(&pt.jnz) && all_finite(&pt.d) && all_finite(&pt.grad0) && all_finite(&pt.h_eq) && pt.f0.is_finite();
+        let finite = all_finite(&pt.jnz) && all_finite(&pt.d) && all_finite(&pt.grad0) && all_finite(&pt.h_eq)
+            && pt.f0.is_finite();
         if finite {
             return Ok(Some(pt));
         }
@@ -173,7 +174,7 @@ impl<O: Oracle> Newton<O> {
     /// The change of the distances along `dz`, linearised.
     pub(super) fn distance_change(&self, pt: &Point, dz: &[f64]) -> Vec<f64> {
         let (mut jdz, st) = (vec![0.0; self.ng], &self.st);
-        for &k in &self.ineq.nonzeros {
+        for &k in &self.jin {
             jdz[st.jrow[k]] += pt.jnz[k] * dz[st.jcol[k]];
         }
         let values = self.st.rows.iter().map(|&r| jdz[r]).chain(self.st.xb.iter().map(|&v| dz[v]));

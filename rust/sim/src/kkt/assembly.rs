@@ -5,8 +5,8 @@
 /// `admpcc.smoothed.KKTMatrix` builds from the patterns. The values, in this order, each add into
 /// `K`'s nonzero `slot[j]`: `hnz[hused]`, their off-diagonal part again (`hoff`, the other
 /// triangle), `sigma_k jnz_a jnz_b` for each `(a, b, k)` of `outer` (the barrier's outer
-/// products on the rows of `g`: `Outer`), the diagonal `eps2 + sum of sigma over the bounds of each
-/// variable`, and the equality rows' Jacobian `jnz[jeq]` twice (`J` and `J'`).
+/// products on the rows of `g`: `Outer`), the diagonal `eps2 + sum of sigma over the bounds of
+/// each variable`, and the equality rows' Jacobian `jnz[jeq]` twice (`J` and `J'`).
 #[derive(Clone, Debug)]
 pub struct Assembly {
     pub hused: Vec<usize>,
@@ -62,7 +62,6 @@ impl Outer {
 }
 
 impl Assembly {
-
     /// `K`'s nonzeros (`nnz` values) from `hnz`, `jnz` and `sigma`, after `check`ing their sizes.
     pub fn checked_assemble(&self, hnz: &[f64], jnz: &[f64], sigma: &[f64]) -> Result<Vec<f64>, String> {
         self.check(hnz.len(), jnz.len(), sigma.len())?;
