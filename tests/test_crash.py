@@ -20,7 +20,7 @@ MU_ROAD = 0.4  # the MPCC believes eta(1.2)
 @pytest.fixture(scope="module")
 def crash(tmp_path_factory):
     s = load_scenario("quick")
-    s = dataclasses.replace(s, mu=MU_ROAD, controller=dataclasses.replace(s.controller, solver="fatrop"))
+    s = s.with_changes({"surface.mu": MU_ROAD, "controller.mpcc.solver": "fatrop"})
     log_path = tmp_path_factory.mktemp("crash") / "run.mcap"
     summary, rec, _, _, track = run_race(s, "mpcc", progress=False, log_path=log_path)
     assert summary["crashed"], "the scenario must crash for these tests"

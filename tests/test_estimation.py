@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import admpcc
-from admpcc.estimation import MHE, MHE_MULTI, MHE_SINGLE, drive
+from admpcc.estimation import MHE, MHE_MULTI, MHE_SINGLE, MHEConfig, drive
 from admpcc.estimation import identification as mhe_mod
 
 PRIOR_MU = admpcc.effective_peak_friction(admpcc.ETA_GT)[2]
@@ -31,7 +31,7 @@ def test_gamma_covers_the_whole_mu_range_with_margin():
 
 @pytest.mark.parametrize("mu", mhe_mod.IDENT_MUS)
 def test_limit_corner_identifies_peak_friction_within_2s(mu):
-    m = MHE(**MHE_SINGLE)
+    m = MHE(MHEConfig(**MHE_SINGLE))
     rows = drive(lambda t: mu, mhe_mod.ramp_ay(0.9 * mu), m, t_end=3.0)
     # The manoeuvre really loads both axles past 80 % of their peak.
     assert np.all(np.max(rows[:, 3:5], axis=0) > 0.8)
@@ -42,7 +42,7 @@ def test_limit_corner_identifies_peak_friction_within_2s(mu):
 
 def test_friction_step_in_a_limit_corner_is_tracked_within_1s():
     t_step = 2.5
-    rows = drive(lambda t: 1.2 if t < t_step else 0.7, mhe_mod.ramp_ay(0.9 * 1.2), MHE(**MHE_MULTI), t_end=4.0)
+    rows = drive(lambda t: 1.2 if t < t_step else 0.7, mhe_mod.ramp_ay(0.9 * 1.2), MHE(MHEConfig(**MHE_MULTI)), t_end=4.0)
     before = rows[(rows[:, 0] > 1.0) & (rows[:, 0] < t_step)]
     assert np.all(np.max(before[:, 3:5], axis=0) > 0.8)
     assert np.all(_rel_err(rows[rows[:, 0] >= t_step + 1.0]) <= 0.10)
@@ -52,10 +52,10 @@ def test_friction_step_in_a_limit_corner_is_tracked_within_1s():
 @pytest.mark.parametrize("case", ["straight", "gentle"])
 def test_prior_holds_where_the_data_carry_no_friction_information(settings, case):
     if case == "straight":
-        rows = drive(lambda t: 0.7, lambda t: 0.5 * np.sin(4.0 * t), MHE(**settings), t_end=3.0,
+        rows = drive(lambda t: 0.7, lambda t: 0.5 * np.sin(4.0 * t), MHE(MHEConfig(**settings)), t_end=3.0,
                      accel_of_t=lambda t: 2.0 if t < 1.5 else -2.0)
     else:
-        rows = drive(lambda t: 0.7, mhe_mod.ramp_ay(mhe_mod.GENTLE_AY_G), MHE(**settings), t_end=3.0)
+        rows = drive(lambda t: 0.7, mhe_mod.ramp_ay(mhe_mod.GENTLE_AY_G), MHE(MHEConfig(**settings)), t_end=3.0)
     assert np.max(np.abs(rows[:, 1] / PRIOR_MU - 1.0)) <= 0.02
 
 
@@ -76,7 +76,7 @@ def _surge_with_other_drive_gain(ca_true=0.8, n=40):
 
 def test_each_increment_is_paired_with_the_input_applied_over_it():
     states, applied = _surge_with_other_drive_gain()
-    right, wrong = MHE(**MHE_SINGLE), MHE(**MHE_SINGLE)
+    right, wrong = MHE(MHEConfig(**MHE_SINGLE)), MHE(MHEConfig(**MHE_SINGLE))
     right.update(states[0], np.zeros(2))
     wrong.update(states[0], np.zeros(2))
     for k in range(1, len(states)):
@@ -89,7 +89,7 @@ def test_each_increment_is_paired_with_the_input_applied_over_it():
 
 def test_window_pairs_are_consistent_with_the_model():
     states, applied = _surge_with_other_drive_gain(n=12)
-    m = MHE(T=5)
+    m = MHE(MHEConfig(T=5))
     m.update(states[0], np.zeros(2))
     for k in range(1, len(states)):
         m.update(states[k], applied[k - 1])
@@ -110,7 +110,7 @@ def test_iteration_budget_bounds_the_core_calls(monkeypatch, iters):
         return real(*args, **kwargs)
 
     monkeypatch.setattr(mhe_mod._sim, "step_jacobians", counting)
-    m = MHE(**MHE_SINGLE, iters=iters)
+    m = MHE(MHEConfig(**MHE_SINGLE, iters=iters))
     track = mhe_mod.open_ground()
     sim = admpcc.Sim(track, None, x0=track.start_state(0.0, 15.0), theta0=0.0, half_width=1e9)
     sim.set_eta(admpcc.eta_from_mu(0.6))
@@ -138,7 +138,7 @@ def test_first_update_and_reset_return_the_prior():
 
 def test_non_finite_measurements_never_give_nan():
     rows = []
-    m = MHE(**MHE_MULTI)
+    m = MHE(MHEConfig(**MHE_MULTI))
     states, applied = _surge_with_other_drive_gain(n=10)
     m.update(states[0], np.zeros(2))
     for k in range(1, len(states)):
@@ -155,7 +155,7 @@ def test_non_finite_measurements_never_give_nan():
 
 def test_a_broken_sample_leaves_a_gap_not_a_shift_of_the_weights():
     states, applied = _surge_with_other_drive_gain(n=9)
-    m = MHE(T=5)
+    m = MHE(MHEConfig(T=5))
     m.update(states[0], np.zeros(2))
     for k in range(1, len(states)):
         m.update(states[k] * (np.nan if k == 7 else 1.0), applied[k - 1])
@@ -164,7 +164,7 @@ def test_a_broken_sample_leaves_a_gap_not_a_shift_of_the_weights():
 
 
 def test_core_failure_keeps_the_last_estimate(monkeypatch):
-    m = MHE(**MHE_MULTI)
+    m = MHE(MHEConfig(**MHE_MULTI))
     states, applied = _surge_with_other_drive_gain(n=6)
     m.update(states[0], np.zeros(2))
     for k in range(1, 4):

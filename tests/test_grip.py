@@ -1,12 +1,11 @@
 """The friction map (admpcc.grip), the MHE's prior centres, and the controllers' grip setting."""
 
-import dataclasses
 
 import numpy as np
 import pytest
 
 from admpcc.defaults import MHE_MULTI
-from admpcc.estimation import MHE
+from admpcc.estimation import MHE, MHEConfig
 from admpcc.estimation.identification import drive, ramp_ay
 from admpcc.grip import GripBelief, GripMap, GripSettings
 from admpcc.model import VehicleParams, effective_peak_friction, eta_from_mu
@@ -34,7 +33,7 @@ class Feed:
 def test_a_straight_at_constant_speed_leaves_the_map_unchanged():
     belief = GripBelief(1000.0, VehicleParams())
     straight = lambda t: 0.0  # noqa: E731
-    drive(lambda t: 0.7, straight, Feed(MHE(**MHE_MULTI), belief), t_end=4.0, accel_of_t=straight)
+    drive(lambda t: 0.7, straight, Feed(MHE(MHEConfig(**MHE_MULTI)), belief), t_end=4.0, accel_of_t=straight)
     assert belief.map.samples == 0 and belief.map.lowest() == np.inf
     assert np.all(belief.map.weight == 0)
     eta = eta_from_mu(1.2)
@@ -43,7 +42,7 @@ def test_a_straight_at_constant_speed_leaves_the_map_unchanged():
 
 def test_a_limit_corner_teaches_the_map_the_road_and_the_plan_is_lowered_there():
     belief = GripBelief(1000.0, VehicleParams())
-    drive(lambda t: 0.6, ramp_ay(0.9 * 0.6), Feed(MHE(**MHE_MULTI), belief), t_end=4.0)
+    drive(lambda t: 0.6, ramp_ay(0.9 * 0.6), Feed(MHE(MHEConfig(**MHE_MULTI)), belief), t_end=4.0)
     m = belief.map
     assert m.samples > 20
     known = np.isfinite(m.mean) & (m.weight >= m.settings.min_weight)
@@ -102,7 +101,7 @@ def test_mhe_prior_centre_after_the_tyres_leave_their_peak(prior):
     """A limit corner on mu 0.6, then a straight: the paper's prior drags the estimate back to
     eta_gt; the identified one keeps what the corner showed."""
     ay = lambda t: 0.9 * 0.6 * 9.81 * min(t / 0.5, 1.0) if t < 3.0 else 0.0  # noqa: E731
-    rows = drive(lambda t: 0.6, ay, MHE(**MHE_MULTI, prior=prior), t_end=8.0)
+    rows = drive(lambda t: 0.6, ay, MHE(MHEConfig(**MHE_MULTI, prior=prior)), t_end=8.0)
     end = rows[-1, 1]
     if prior == "paper":
         assert end > 1.0
@@ -112,11 +111,11 @@ def test_mhe_prior_centre_after_the_tyres_leave_their_peak(prior):
 
 def test_mhe_prior_is_checked_and_paper_ignores_recentre():
     with pytest.raises(ValueError, match="prior"):
-        MHE(prior="sometimes")
+        MHE(MHEConfig(prior="sometimes"))
     mhe = MHE()
     mhe.recentre(eta_from_mu(0.7))
     assert np.allclose(mhe.prior_centre, mhe.eta_gt)
-    mhe = MHE(prior="map")
+    mhe = MHE(MHEConfig(prior="map"))
     mhe.recentre(eta_from_mu(0.7))
     assert np.isclose(mhe.prior_centre[3], 0.7)
     mhe.reset()
@@ -124,14 +123,16 @@ def test_mhe_prior_is_checked_and_paper_ignores_recentre():
 
 
 def test_scenario_grip_keys():
-    base = {"track": "kart", "controller": {"grip": "map", "grip_margin": 2.0, "mhe": {"prior": "identified"}}}
+    base = {"track": "kart", "controller": {"grip": {"mode": "map", "margin": 2.0}, "mhe": {"prior": "identified"}}}
     s = parse_scenario(base, "t", "test")
-    assert s.controller.grip == "map" and s.controller.grip_margin == 2.0
+    assert s.controller.grip.mode == "map" and s.controller.grip.margin == 2.0
     assert s.controller.mhe.prior == "identified"
-    with pytest.raises(ScenarioError, match="controller.grip"):
-        parse_scenario({"track": "kart", "controller": {"grip": "maybe"}}, "t", "test")
+    with pytest.raises(ScenarioError, match="controller.grip.mode"):
+        parse_scenario({"track": "kart", "controller": {"grip": {"mode": "maybe"}}}, "t", "test")
+    # The default grip is the map, so its prior needs no grip key; without the map it is refused.
+    assert parse_scenario({"track": "kart", "controller": {"mhe": {"prior": "map"}}}, "t", "test").controller.mhe.prior == "map"
     with pytest.raises(ScenarioError, match="controller.mhe.prior"):
-        parse_scenario({"track": "kart", "controller": {"mhe": {"prior": "map"}}}, "t", "test")
+        parse_scenario({"track": "kart", "controller": {"mhe": {"prior": "map"}, "grip": {"mode": "none"}}}, "t", "test")
     ten = load_scenario("multi-surface-10")
     assert ten.laps == 10 and ten.zones == load_scenario("multi-surface").zones
 
@@ -142,7 +143,7 @@ def test_a_race_with_the_map_logs_it_and_plots_it(tmp_path):
     from admpcc.runlog import read_log
 
     s = load_scenario("kart-multi")
-    s = dataclasses.replace(s, controller=dataclasses.replace(s.controller, grip="map"))
+    s = s.with_changes({"controller.grip.mode": "map"})
     summary, *_ = run_race(s, "a-mpcc", progress=False, log_path=tmp_path / "run.mcap")
     assert summary["completed_laps"] == 1
     log = read_log(tmp_path / "run.mcap")

@@ -80,12 +80,10 @@ def test_drivability_tells_a_corridor_too_narrow_for_the_hairpin(hard):
 
 
 def test_a_scenarios_mu_is_the_friction_mpcc_plans_with(kart):
-    import dataclasses
-
     from admpcc.controllers import make_controller
     from admpcc.scenarios import load_scenario
 
     quick = load_scenario("quick")
     assert np.array_equal(make_controller("mpcc", kart, quick).eta, eta_from_mu(1.2))
-    wet = dataclasses.replace(quick, controller=dataclasses.replace(quick.controller, mu=0.7))
+    wet = quick.with_changes({"controller.mu": 0.7})
     assert np.array_equal(make_controller("mpcc", kart, wet).eta, eta_from_mu(0.7))

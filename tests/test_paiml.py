@@ -75,15 +75,12 @@ def test_missing_model_is_a_clear_error(tmp_path):
 
 @pytest.mark.parametrize("controller", ["diff-mpcc", "ad-mpcc"])
 def test_learned_controllers_drive_a_short_race(model_dir, controller):
-    import dataclasses
-
     from admpcc import load_scenario, run_race
 
     s = load_scenario("quick")
     # IPOPT, the reference: with FATROP, the default since issue 24, diff-mpcc has 1 failed
     # solve (a fallback to the shifted plan) on this lap.
-    s = dataclasses.replace(s, controller=dataclasses.replace(s.controller, model=str(model_dir),
-                                                              solver="ipopt"))
+    s = s.with_changes({"controller.paiml.model": str(model_dir), "controller.mpcc.solver": "ipopt"})
     summary, rec, *_ = run_race(s, controller, progress=False)
     assert summary["completed_laps"] == 1 and not summary["crashed"] and summary["solver_failures"] == 0
     assert summary["controller"] == controller and "paiml_clamped" in summary["counts"]

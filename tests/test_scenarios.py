@@ -9,10 +9,11 @@ from pathlib import Path
 import pytest
 
 from admpcc import tracks
+from admpcc.controllers import ControllerSettings
+from admpcc.estimation import MHEConfig
+from admpcc.mpcc import MPCCConfig
 from admpcc.scenarios import (
     BUILTIN_SCENARIOS,
-    ControllerSettings,
-    MheSettings,
     Scenario,
     ScenarioError,
     SurfaceZone,
@@ -39,15 +40,15 @@ def test_paper_scenarios_match_the_spec():
     assert (single.track, single.scale, single.half_width) == ("Oschersleben", 0.25, 4.0)
     assert (single.mu, single.zones, single.vx0, single.laps) == (1.2, (), 10.0, 10)
     assert single.dt == 0.05
-    assert single.controller.T_h == 20 and single.controller.q == (1.0, 1000.0, 250.0)
-    assert single.controller.mhe == MheSettings(T=10, c=0.8, sigma=1.0)
+    assert single.controller.mpcc.T_h == 20 and single.controller.mpcc.q == (1.0, 1000.0, 250.0)
+    assert single.controller.mhe == MHEConfig(T=10, c=0.8, sigma=1.0)
 
     multi = load_scenario("multi-surface")
     assert (multi.track, multi.scale, multi.half_width) == ("Oschersleben", 0.25, 4.0)
     assert multi.mu == 1.2
-    assert (multi.vx0, multi.laps, multi.dt, multi.controller.T_h) == (12.0, 1, 0.05, 20)
+    assert (multi.vx0, multi.laps, multi.dt, multi.controller.mpcc.T_h) == (12.0, 1, 0.05, 20)
     assert multi.zones_m(923.0) == ((250.0, 300.0, 0.75), (750.0, 850.0, 0.70))
-    assert multi.controller.mhe == MheSettings(T=5, c=0.6, sigma=0.2)
+    assert multi.controller.mhe == MHEConfig(T=5, c=0.6, sigma=0.2)
 
 
 def test_quick_is_a_uniform_lap_of_the_kart_track_and_kart_multi_has_its_layout():
@@ -90,10 +91,11 @@ def test_full_file_loads(tmp_path):
         mu = 0.9
 
         [controller]
+        mu = 0.8
+        [controller.mpcc]
         solver = "fatrop"
         T_h = 25
         q = [2, 500.0, 100.0]
-        mu = 0.8
         [controller.mhe]
         T = 8
         c = 0.7
@@ -110,8 +112,8 @@ def test_full_file_loads(tmp_path):
         vx0=0.0,
         laps=3,
         dt=0.04,
-        controller=ControllerSettings("fatrop", 25, (2.0, 500.0, 100.0), MheSettings(8, 0.7, 0.5),
-                                      mu=0.8),
+        controller=ControllerSettings(MPCCConfig(T_h=25, dt=0.04, solver="fatrop", q=(2.0, 500.0, 100.0)),
+                                      MHEConfig(8, 0.7, 0.5), mu=0.8),
         description="everything set",
         source=str(path),
     )
@@ -169,11 +171,17 @@ def test_minimal_file_takes_defaults_and_scales_the_tracks_layout(tmp_path):
             "[[surface.zones]]\nstart_m = 40\nend_m = 60\nmu = 0.7",
             "surface.zones: zones [0, 50] and [40, 60] overlap",
         ),
-        ('track = "kart"\n[controller]\nsolver = "osqp"', "controller.solver: must be one of"),
+        ('track = "kart"\n[controller.mpcc]\nsolver = "osqp"', "controller.mpcc.solver: must be one of"),
         ('track = "kart"\n[controller]\nhorizon = 20', "unknown key controller.horizon"),
-        ('track = "kart"\n[controller]\nq = [1, 2]', "controller.q: must be a list of 3"),
-        ('track = "kart"\n[controller]\nq = [1, -2, 3]', "controller.q[1]: must be > 0, got -2"),
-        ('track = "kart"\n[controller]\nT_h = 0', "controller.T_h: must be a positive integer"),
+        ('track = "kart"\n[controller.mpcc]\nhorizon = 20', "unknown key controller.mpcc.horizon"),
+        ('track = "kart"\n[controller.mpcc]\nq = [1, 2]', "controller.mpcc.q: must be a list of 3"),
+        ('track = "kart"\n[controller.mpcc]\nq = [1, -2, 3]', "controller.mpcc.q[1]: must be > 0, got -2"),
+        ('track = "kart"\n[controller.mpcc]\nT_h = 0', "controller.mpcc.T_h: must be a positive integer"),
+        ('track = "kart"\n[controller.mpcc]\nprofile_factor = 1.5', "controller.mpcc.profile_factor: must lie in (0, 1]"),
+        ('track = "kart"\n[controller.mpcc]\ndt = 0.1', "controller.mpcc.dt: the MPCC's stage is the control period"),
+        ('track = "kart"\n[controller.mpcc.line_settings]\nspacing = 0', "controller.mpcc.line_settings.spacing: must be > 0"),
+        ('track = "kart"\n[controller.grip]\nmode = "maybe"', "controller.grip.mode: must be one of none, map"),
+        ('track = "kart"\n[controller.paiml]\nq_period = 0', "controller.paiml.q_period: must be a positive integer"),
         ('track = "kart"\n[controller]\nmu = 0', "controller.mu: must lie in (0, 2]"),
         ('track = "kart"\n[controller.mhe]\nT = 1', "controller.mhe.T: must be an integer >= 2"),
         ('track = "kart"\n[controller.mhe]\nc = 1.5', "controller.mhe.c: must lie in (0, 1]"),

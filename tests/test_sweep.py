@@ -107,9 +107,9 @@ def test_all_plans_every_listed_track_without_racing(monkeypatch, tmp_path):
     assert [n for n, _ in resolve_tracks(["kart", "all"])] == ["kart"] + [n for n in names if n != "kart"]
     # What each race would drive: the scenario with the track, scale, laps and solver replaced.
     s = scenario_of(plan[1].to_dict())
-    assert (s.track, s.scale, s.laps, s.controller.solver, s.half_width) == (names[0], 0.5, 1, "ipopt", 4.0)
+    assert (s.track, s.scale, s.laps, s.controller.mpcc.solver, s.half_width) == (names[0], 0.5, 1, "ipopt", 4.0)
     # No --solver: the scenario's own, the default one for a built-in scenario.
-    assert scenario_of(plan_sweep("kart", "mpcc", "quick")[0].to_dict()).controller.solver == SOLVER
+    assert scenario_of(plan_sweep("kart", "mpcc", "quick")[0].to_dict()).controller.mpcc.solver == SOLVER
 
 
 def test_seeded_zone_layouts_and_grip_reach_each_race():
@@ -121,7 +121,7 @@ def test_seeded_zone_layouts_and_grip_reach_each_race():
                               zones_seed=7, grip="map")  # seeded
     assert plan[0].zones != plan_sweep("kart", "a-mpcc", "multi-surface", scale=1.0, zones_seed=8)[0].zones
     s = scenario_of(plan[1].to_dict())
-    assert s.controller.grip == "map" and s.laps == 3 and s.track == "kart" and s.scale == 1.0
+    assert s.controller.grip.mode == "map" and s.laps == 3 and s.track == "kart" and s.scale == 1.0
     assert ZONE_COUNT[0] <= len(s.zones) <= ZONE_COUNT[1]
     assert all(ZONE_MU[0] <= z.mu <= ZONE_MU[1] for z in s.zones)
     with pytest.raises(ValueError, match="unknown grip"):

@@ -14,7 +14,7 @@ import subprocess
 from datetime import datetime, timezone
 from pathlib import Path
 
-from . import __version__
+from ._version import __version__
 
 _PACKAGE = Path(__file__).resolve().parent
 CACHE_ENV = "ADMPCC_CACHE"

@@ -11,7 +11,6 @@ controller does), solver failures, and per surface zone the peak friction that t
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import sys
 import textwrap
@@ -23,27 +22,14 @@ from ._sim import Sim, SurfaceMap, Track
 from .controllers import Action, Observation, make_controller
 from .crash import explain_crash, steps_from_rows
 from .model import VehicleParams, effective_peak_friction
-from .scenarios import Scenario, load_scenario
+from .scenarios import Scenario, load_with
 from .tracks import resolve_track
 
 
 def build_scenario(args) -> Scenario:
     """The scenario with the command line's overrides applied."""
-    s = load_scenario(args.scenario)
-    changes = {}
-    if args.track:
-        changes["track"] = args.track
-    if args.scale is not None:
-        changes["scale"] = args.scale
-    if args.laps is not None:
-        if args.laps < 1:
-            raise ValueError(f"--laps must be >= 1, got {args.laps}")
-        changes["laps"] = args.laps
-    controller = {k: v for k, v in (("solver", args.solver), ("model", getattr(args, "model", None)),
-                                    ("grip", getattr(args, "grip", None))) if v}
-    if controller:
-        changes["controller"] = dataclasses.replace(s.controller, **controller)
-    return dataclasses.replace(s, **changes)
+    return load_with(args.scenario, track=args.track, scale=args.scale, laps=args.laps, solver=args.solver,
+                     model=getattr(args, "model", None), grip=getattr(args, "grip", None))
 
 
 class RaceRecorder:
@@ -152,7 +138,7 @@ def _open_log(path, scenario: Scenario, controller_name: str, track, surface, pa
 
     meta = {"controller": controller_name, "scenario": scenario.name, "track": scenario.track,
             "scale": scenario.scale, "laps": scenario.laps, "dt": scenario.dt,
-            "solver": scenario.controller.solver, "track_length_m": track.length}
+            "solver": scenario.controller.mpcc.solver, "track_length_m": track.length}
     return RaceLogWriter(path, track=track, surface=surface, half_width=scenario.half_width,
                          params=params, metadata=meta)
 

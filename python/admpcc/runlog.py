@@ -46,7 +46,7 @@ from mcap.writer import CompressionType, Writer
 from mcap_protobuf.decoder import DecoderFactory
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from . import __version__
+from ._version import __version__
 from .model import ETA_NAMES, INPUT_NAMES, STATE_NAMES, VehicleParams, effective_peak_friction
 
 Q_NAMES = ("q_c", "q_l", "q_v")

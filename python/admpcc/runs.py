@@ -17,7 +17,6 @@ stopped race has no ``summary.json``: it is reported as unfinished and tried aga
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import signal
@@ -37,19 +36,9 @@ class RaceTimeout(RuntimeError):
 def scenario_of(spec: dict):
     """The :class:`admpcc.scenarios.Scenario` of a spec (the module docstring's keys applied as
     ``admpcc race`` applies its options)."""
-    from .scenarios import SurfaceZone, load_scenario
+    from .scenarios import OVERRIDES, load_with
 
-    s = load_scenario(spec["scenario"])
-    controller = {"solver": spec["solver"], **{k: spec[k] for k in ("model", "grip") if spec.get(k)}}
-    if spec.get("mhe_prior"):
-        controller["mhe"] = dataclasses.replace(s.controller.mhe, prior=spec["mhe_prior"])
-    changes = {"controller": dataclasses.replace(s.controller, **controller)}
-    for key in ("track", "scale", "laps"):
-        if spec.get(key) is not None:
-            changes[key] = spec[key]
-    if spec.get("zones") is not None:
-        changes["zones"] = tuple(SurfaceZone(a, b, mu) for a, b, mu in spec["zones"])
-    return dataclasses.replace(s, **changes)
+    return load_with(spec["scenario"], **{k: spec.get(k) for k in OVERRIDES})
 
 
 def run_spec(spec: dict, out_root: str, timeout_per_lap_s: float | None = None) -> dict:

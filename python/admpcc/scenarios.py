@@ -28,42 +28,51 @@ A custom scenario is a TOML file; every key is optional except ``track``::
     end_frac = 0.9
     mu = 0.7
 
-    [controller]
+    [controller]            # admpcc.controllers.ControllerSettings
+    mu = 0.7                # peak friction mpcc and diff-mpcc plan with (default: eta_gt's 1.2)
+    [controller.mpcc]       # any field of admpcc.mpcc.MPCCConfig
     solver = "ipopt"        # or "fatrop" (default: admpcc.defaults.SOLVER)
     T_h = 20                # MPCC horizon, stages
-    q = [2.0, 800.0, 300.0]  # q_c, q_l, q_v (default: admpcc.defaults.Q0)
-    model = "models/mine"   # PaIML model folder of diff-mpcc and ad-mpcc (default: the paper model
-                            # on its track, the any-track model elsewhere)
-    q_period = 1            # control steps between two predictions of q
-    mu = 0.7                # peak friction mpcc and diff-mpcc plan with (default: eta_gt's 1.2)
-    grip = "map"            # a-mpcc, ad-mpcc: a friction map (admpcc.grip, default) or "none" (the paper's)
-    grip_margin = 1.0       # the map's cautious value: mean - grip_margin x its standard error
-    [controller.mhe]
+    q = [2.0, 800.0, 300.0]  # q_c, q_l, q_v of mpcc and a-mpcc (default: admpcc.defaults.Q0)
+    [controller.mhe]        # any field of admpcc.estimation.MHEConfig (a-mpcc, ad-mpcc)
     T = 10                  # window length, samples
-    c = 0.8                 # forgetting factor
-    sigma = 1.0             # weight of the prior
-    prior = "paper"         # its centre: "paper" (eta_gt), "identified" or "map" (admpcc.estimation)
+    prior = "paper"         # its centre: "paper" (eta_gt), "identified" or "map"
+    [controller.grip]       # any field of admpcc.grip.GripSettings (a-mpcc, ad-mpcc)
+    mode = "map"            # a friction map (default) or "none" (the paper's)
+    margin = 1.0            # the map's cautious value: mean - margin x its standard error
+    [controller.paiml]      # admpcc.paiml.PaimlSettings (diff-mpcc, ad-mpcc)
+    model = "models/mine"   # model folder (default: the paper model on its track, else any-track)
+    q_period = 1            # control steps between two predictions of q
 
-A track's surface layout file (``tracks/kart.surface.toml``) has the same ``[surface]`` table;
-its metre zones refer to the unscaled track and are scaled with it.  Unknown keys and bad values
-raise :class:`ScenarioError` naming the file and the field.
+The MPCC's stage is the control period: ``controller.mpcc.dt`` is always ``dt`` (a file that sets
+it to anything else is refused). A track's surface layout file (``tracks/kart.surface.toml``) has
+the same ``[surface]`` table; its metre zones refer to the unscaled track and are scaled with it.
+Unknown keys and bad values raise :class:`ScenarioError` naming the file and the field.
+
+:meth:`Scenario.to_dict` gives the scenario as the document it is read from (every setting
+written out), :func:`parse_scenario` reads it back to an equal scenario, and
+:meth:`Scenario.with_changes` applies dotted changes (``{"controller.mpcc.solver": "ipopt"}``),
+checked as a file's: what ``admpcc race``'s options and a planned race's spec change.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
+from . import settings as check
 from . import tracks
-from .defaults import DT, GRIP, GRIPS, MHE_MULTI, MHE_PRIORS, MHE_SINGLE, Q0, SOLVER, SOLVERS, T_H
-from .defaults import MU_GT as DEFAULT_MU
-from . import scenario_fields as fields
-from .scenario_fields import ScenarioError
+from .controllers.settings import ControllerSettings
+from .defaults import DT, MHE_MULTI, MHE_SINGLE, MU_GT
 
+
+class ScenarioError(ValueError):
+    """An invalid scenario; the message names the source and the field."""
 
 
 @dataclass(frozen=True)
@@ -75,61 +84,40 @@ class SurfaceZone:
     mu: float
     unit: str = "m"
 
-
-@dataclass(frozen=True)
-class MheSettings:
-    """MHE window ``T`` (samples), forgetting factor ``c`` and prior weight ``sigma`` (SPEC 4)."""
-
-    T: int = MHE_SINGLE["T"]
-    c: float = MHE_SINGLE["c"]
-    sigma: float = MHE_SINGLE["sigma"]
-    prior: str = "paper"
-
-
-@dataclass(frozen=True)
-class ControllerSettings:
-    """MPCC solver (``ipopt`` or ``fatrop``), horizon ``T_h`` (stages), ``q = (q_c, q_l, q_v)``
-    (the fixed weights of ``mpcc`` and ``a-mpcc``), the MHE's settings, and for the learned
-    controllers the PaIML ``model`` folder (``None``: the track's shipped one,
-    :func:`admpcc.paiml.model_for_track`) and ``q_period``, the control steps between two
-    predictions of ``q``; ``mu``, the peak friction whose ``eta(mu)`` the fixed-``eta``
-    controllers (``mpcc``, ``diff-mpcc``) plan with (``None``: SPEC's ``eta_gt``, mu 1.2, the
-    paper's choice); ``grip`` and ``grip_margin``, the adaptive
-    controllers' friction map (:data:`admpcc.defaults.GRIPS`,
-    :attr:`admpcc.grip.GripSettings.margin`)."""
-
-    solver: str = SOLVER
-    T_h: int = T_H
-    q: tuple[float, float, float] = Q0
-    mhe: MheSettings = field(default_factory=MheSettings)
-    model: str | None = None
-    q_period: int = 1
-    mu: float | None = None
-    grip: str = GRIP
-    grip_margin: float = 1.0
+    def to_dict(self) -> dict:
+        """The zone as a ``[[surface.zones]]`` table."""
+        suffix = "_m" if self.unit == "m" else "_frac"
+        return {f"start{suffix}": self.start, f"end{suffix}": self.end, "mu": self.mu}
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """One closed-loop run: where, on which surface, from which speed, for how long.
+    """One closed-loop run: where, on which surface, from which speed, for how long, and how the
+    controller is set up.
 
     ``track`` is a name or an absolute path (relative paths of a file are resolved on load);
     ``half_width`` None means the CSV's widths (times ``scale``); ``mu`` holds outside ``zones``;
-    ``vx0`` in m/s, ``dt`` in s; ``source`` is where it came from, for messages.
+    ``vx0`` in m/s, ``dt`` (the control period) in s, and the MPCC's stage length
+    (``controller.mpcc.dt``) is set to it; ``source`` is where it came from, for messages.
     """
 
     name: str
     track: str
     scale: float = 1.0
     half_width: float | None = None
-    mu: float = DEFAULT_MU
+    mu: float = MU_GT
     zones: tuple[SurfaceZone, ...] = ()
     vx0: float = 10.0
     laps: int = 1
     dt: float = DT
     controller: ControllerSettings = field(default_factory=ControllerSettings)
     description: str = ""
-    source: str = "built-in"
+    source: str = field(default="built-in", compare=False)
+
+    def __post_init__(self):
+        if self.controller.mpcc.dt != self.dt:
+            mpcc = dataclasses.replace(self.controller.mpcc, dt=self.dt)
+            object.__setattr__(self, "controller", dataclasses.replace(self.controller, mpcc=mpcc))
 
     def zones_m(self, track_length: float) -> tuple[tuple[float, float, float], ...]:
         """The zones as sorted ``(start_m, end_m, mu)`` on a lap of ``track_length`` metres.
@@ -159,133 +147,140 @@ class Scenario:
                 )
         return tuple(out)
 
+    def to_dict(self) -> dict:
+        """The scenario as the document :func:`parse_scenario` reads, every setting written out
+        (JSON-ready; None where a field is unset): what labels, models and studies record."""
+        return {"name": self.name, "description": self.description, "track": self.track, "scale": self.scale,
+                "half_width": self.half_width, "vx0": self.vx0, "laps": self.laps, "dt": self.dt,
+                "surface": {"mu": self.mu, "zones": [z.to_dict() for z in self.zones]},
+                "controller": check.to_dict(self.controller)}
+
+    def to_toml(self) -> str:
+        """:meth:`to_dict` as a scenario file (:func:`admpcc.settings.toml_text`)."""
+        return check.toml_text(self.to_dict())
+
+    def with_changes(self, changes: dict[str, Any]) -> Scenario:
+        """This scenario with the document's dotted keys ``changes`` replaced (``"laps"``,
+        ``"controller.mpcc.solver"``, ``"surface.zones"``), checked as a file is."""
+        try:
+            doc = check.apply_changes(self.to_dict(), changes)
+        except check.SettingsError as e:
+            raise ScenarioError(f"{self.source}: {e}") from None
+        return parse_scenario(doc, self.name, self.source)
+
 
 # -- parsing ---------------------------------------------------------------------------------------
 
-_TOP_KEYS = {"description", "track", "scale", "half_width", "vx0", "laps", "dt", "surface",
+_TOP_KEYS = {"name", "description", "track", "scale", "half_width", "vx0", "laps", "dt", "surface",
              "controller"}
 
 
-def parse_surface(
-    data: Any, where: str, metre_scale: float = 1.0
-) -> tuple[float, tuple[SurfaceZone, ...]]:
+def zone_tables(zones) -> list[dict]:
+    """``[[surface.zones]]`` tables of ``(start_m, end_m, mu)`` triples."""
+    return [{"start_m": float(a), "end_m": float(b), "mu": float(mu)} for a, b, mu in zones]
+
+
+def _value(where: str, key: str, value: Any, rule: Callable[[Any], Any]):
+    """``rule(value)``, or :class:`ScenarioError` naming ``where`` and the field ``key``."""
+    try:
+        return rule(value)
+    except check.SettingsError as e:
+        raise ScenarioError(f"{where}: {key}{e.path}: {e.message}") from None
+
+
+def _table(where: str, key: str, value: Any, allowed: set[str]) -> dict:
+    if not isinstance(value, dict):
+        raise ScenarioError(f"{where}: {key}: must be a table, got {value!r}")
+    unknown = sorted(set(value) - allowed)
+    if unknown:
+        prefix = f"{key}." if key else ""
+        raise ScenarioError(f"{where}: unknown key {prefix}{unknown[0]} (allowed: {', '.join(sorted(allowed))})")
+    return value
+
+
+def parse_surface(data: Any, where: str, metre_scale: float = 1.0) -> tuple[float, tuple[SurfaceZone, ...]]:
     """``(default mu, zones)`` of a ``[surface]`` table; metre zones are times ``metre_scale``."""
-    table = fields.table(where, "surface", data, {"mu", "zones"})
-    mu = fields.friction(where, "surface.mu", table.get("mu", DEFAULT_MU))
+    table = _table(where, "surface", data, {"mu", "zones"})
+    mu = _value(where, "surface.mu", table.get("mu", MU_GT), check.friction)
     raw = table.get("zones", [])
     if not isinstance(raw, list):
-        raise fields.fail(where, "surface.zones", f"must be an array of tables, got {raw!r}")
+        raise ScenarioError(f"{where}: surface.zones: must be an array of tables, got {raw!r}")
     zones = []
     for i, entry in enumerate(raw):
         key = f"surface.zones[{i}]"
-        zone = fields.table(where, key, entry, {"start_m", "end_m", "start_frac", "end_frac", "mu"})
+        zone = _table(where, key, entry, {"start_m", "end_m", "start_frac", "end_frac", "mu"})
         metres, fracs = {"start_m", "end_m"} & set(zone), {"start_frac", "end_frac"} & set(zone)
         if (metres and fracs) or len(metres | fracs) != 2:
-            raise fields.fail(where, key, "needs start_m and end_m, or start_frac and end_frac")
+            raise ScenarioError(f"{where}: {key}: needs start_m and end_m, or start_frac and end_frac")
         unit, hi = ("m", math.inf) if metres else ("frac", 1.0)
         suffix = "_m" if metres else "_frac"
-        start = fields.number(where, f"{key}.start{suffix}", zone[f"start{suffix}"], 0.0, hi, False)
-        end = fields.number(where, f"{key}.end{suffix}", zone[f"end{suffix}"], 0.0, hi, False)
+        start = _value(where, f"{key}.start{suffix}", zone[f"start{suffix}"], check.number(0.0, hi))
+        end = _value(where, f"{key}.end{suffix}", zone[f"end{suffix}"], check.number(0.0, hi))
         if end <= start:
-            message = f"must be greater than start ({start:g}), got {end:g}"
-            raise fields.fail(where, f"{key}.end{suffix}", message)
+            raise ScenarioError(f"{where}: {key}.end{suffix}: must be greater than start ({start:g}), got {end:g}")
         factor = metre_scale if unit == "m" else 1.0
-        mu_zone = fields.friction(where, f"{key}.mu", zone.get("mu"))
+        mu_zone = _value(where, f"{key}.mu", zone.get("mu"), check.friction)
         zones.append(SurfaceZone(start * factor, end * factor, mu_zone, unit))
     # Zones of one unit can be checked now; mixed units only once the lap length is known.
     for unit in ("m", "frac"):
         same = sorted((z.start, z.end) for z in zones if z.unit == unit)
         for (s0, e0), (s1, e1) in zip(same, same[1:]):
             if s1 < e0:
-                message = f"zones [{s0:g}, {e0:g}] and [{s1:g}, {e1:g}] overlap"
-                raise fields.fail(where, "surface.zones", message)
+                raise ScenarioError(f"{where}: surface.zones: zones [{s0:g}, {e0:g}] and [{s1:g}, {e1:g}] overlap")
     return mu, tuple(zones)
 
 
-def _parse_controller(data: Any, where: str, base_dir: Path | None = None) -> ControllerSettings:
-    table = fields.table(where, "controller", data, {"solver", "T_h", "q", "mhe", "model", "q_period", "mu",
-                                                "grip", "grip_margin"})
-    default = ControllerSettings()
-    solver = table.get("solver", default.solver)
-    if solver not in SOLVERS:
-        message = f"must be one of {', '.join(SOLVERS)}, got {solver!r}"
-        raise fields.fail(where, "controller.solver", message)
-    q = table.get("q", list(default.q))
-    if not isinstance(q, list) or len(q) != 3:
-        message = f"must be a list of 3 numbers [q_c, q_l, q_v], got {q!r}"
-        raise fields.fail(where, "controller.q", message)
-    mhe = fields.table(where, "controller.mhe", table.get("mhe", {}), {"T", "c", "sigma", "prior"})
-    for key, value, allowed in (("grip", table.get("grip", default.grip), GRIPS),
-                                ("mhe.prior", mhe.get("prior", default.mhe.prior), MHE_PRIORS)):
-        if value not in allowed:
-            raise fields.fail(where, f"controller.{key}", f"must be one of {', '.join(allowed)}, got {value!r}")
-    if mhe.get("prior") == "map" and table.get("grip") != "map":
-        raise fields.fail(where, "controller.mhe.prior", "'map' needs controller.grip = \"map\"")
-    model = table.get("model")
-    if model is not None and (not isinstance(model, str) or not model.strip()):
-        raise fields.fail(where, "controller.model", f"must be a model folder, got {model!r}")
-    if model is not None and base_dir is not None:
-        model = str((base_dir / Path(model).expanduser()).resolve())
-    mu = table.get("mu")
-    return ControllerSettings(
-        mu=None if mu is None else fields.friction(where, "controller.mu", mu),
-        grip=table.get("grip", default.grip),
-        grip_margin=fields.number(where, "controller.grip_margin", table.get("grip_margin", default.grip_margin),
-                            0.0, math.inf, lo_open=False),
-        model=model,
-        q_period=fields.positive_int(where, "controller.q_period", table.get("q_period", 1)),
-        solver=solver,
-        T_h=fields.positive_int(where, "controller.T_h", table.get("T_h", default.T_h)),
-        q=tuple(fields.positive(where, f"controller.q[{i}]", v) for i, v in enumerate(q)),
-        mhe=MheSettings(
-            # The MHE sums residuals tau = 1 .. T-1, so it needs two samples at least.
-            T=fields.positive_int(where, "controller.mhe.T", mhe.get("T", default.mhe.T), minimum=2),
-            c=fields.number(where, "controller.mhe.c", mhe.get("c", default.mhe.c), 0.0, 1.0, True),
-            sigma=fields.number(
-                where, "controller.mhe.sigma", mhe.get("sigma", default.mhe.sigma),
-                0.0, math.inf, lo_open=False,
-            ),
-            prior=mhe.get("prior", default.mhe.prior),
-        ),
-    )
+def _parse_controller(data: Any, where: str, dt: float, base_dir: Path | None) -> ControllerSettings:
+    table = _table(where, "controller", data, {f.name for f in dataclasses.fields(ControllerSettings)})
+    mpcc = table.get("mpcc")
+    if isinstance(mpcc, dict) and "dt" in mpcc and mpcc["dt"] != dt:
+        raise ScenarioError(f"{where}: controller.mpcc.dt: the MPCC's stage is the control period, set it with "
+                            f"dt ({dt:g} s), got {mpcc['dt']!r}")
+    paiml = table.get("paiml")
+    if isinstance(paiml, dict) and isinstance(paiml.get("model"), str) and paiml["model"].strip() and base_dir:
+        model = str((base_dir / Path(paiml["model"]).expanduser()).resolve())
+        table = {**table, "paiml": {**paiml, "model": model}}
+    try:
+        return check.from_dict(ControllerSettings, table, "controller")
+    except check.SettingsError as e:
+        raise ScenarioError(f"{where}: {e}") from None
 
 
 def parse_scenario(data: dict, name: str, source: str, base_dir: Path | None = None) -> Scenario:
     """A :class:`Scenario` from a parsed TOML document; ``source`` prefixes every error message.
 
-    A relative track path is taken relative to ``base_dir`` (the scenario file's folder).
+    A relative track path is taken relative to ``base_dir`` (the scenario file's folder), and so
+    is ``controller.paiml.model``; the document's ``name`` (if any) replaces ``name``.
     """
     where = source
-    table = fields.table(where, "", data, _TOP_KEYS)
+    table = _table(where, "", data, _TOP_KEYS)
     track = table.get("track")
     if not isinstance(track, str) or not track.strip():
-        raise fields.fail(where, "track", f"must be a track name or CSV path, got {track!r}")
+        raise ScenarioError(f"{where}: track: must be a track name or CSV path, got {track!r}")
     if tracks.is_track_path(track) and base_dir is not None:
         track = str((base_dir / Path(track).expanduser()).resolve())
-    scale = fields.positive(where, "scale", table.get("scale", 1.0))
-    half_width = table.get("half_width")
-    if half_width is not None:
-        half_width = fields.positive(where, "half_width", half_width)
-    description = table.get("description", "")
-    if not isinstance(description, str):
-        raise fields.fail(where, "description", f"must be a string, got {description!r}")
-
+    scale = _value(where, "scale", table.get("scale", 1.0), check.positive)
+    half_width = _value(where, "half_width", table.get("half_width"), check.optional(check.positive))
+    for key in ("description", "name"):
+        if not isinstance(table.get(key, ""), str):
+            raise ScenarioError(f"{where}: {key}: must be a string, got {table[key]!r}")
     if "surface" in table:
         mu, zones = parse_surface(table["surface"], where)
     else:
         mu, zones = _track_default_surface(track, scale)
+    dt = _value(where, "dt", table.get("dt", DT), check.number(0.0, 1.0, lo_open=True))
     return Scenario(
-        name=name,
+        name=table.get("name") or name,
         track=track,
         scale=scale,
         half_width=half_width,
         mu=mu,
         zones=zones,
-        vx0=fields.number(where, "vx0", table.get("vx0", 10.0), 0.0, 100.0, lo_open=False),
-        laps=fields.positive_int(where, "laps", table.get("laps", 1)),
-        dt=fields.positive(where, "dt", table.get("dt", DT), hi=1.0),
-        controller=_parse_controller(table.get("controller", {}), where, base_dir),
-        description=description,
+        vx0=_value(where, "vx0", table.get("vx0", 10.0), check.number(0.0, 100.0)),
+        laps=_value(where, "laps", table.get("laps", 1), check.integer()),
+        dt=dt,
+        controller=_parse_controller(table.get("controller", {}), where, dt, base_dir),
+        description=table.get("description", ""),
         source=source,
     )
 
@@ -301,9 +296,9 @@ def _track_default_surface(track: str, scale: float) -> tuple[float, tuple[Surfa
     except tracks.TrackNotFoundError:
         layout = None
     if layout is None:
-        return DEFAULT_MU, ()
+        return MU_GT, ()
     data = _read_toml(layout)
-    fields.table(str(layout), "", data, {"surface"})
+    _table(str(layout), "", data, {"surface"})
     return parse_surface(data.get("surface", {}), str(layout), metre_scale=scale)
 
 
@@ -369,6 +364,23 @@ BUILTIN_SCENARIOS["multi-surface-10"] = {
     "description": "The paper's multi-surface zones on every lap of 10 (grip memory, admpcc.grip)",
     "laps": 10,
 }
+
+
+OVERRIDES = {"track": "track", "scale": "scale", "laps": "laps", "solver": "controller.mpcc.solver",
+             "model": "controller.paiml.model", "grip": "controller.grip.mode",
+             "mhe_prior": "controller.mhe.prior", "zones": "surface.zones"}
+"""What ``admpcc race``'s options and a planned race's spec (:mod:`admpcc.runs`) may change in
+a scenario, by their name there, and the field each sets (``zones``: ``(start_m, end_m, mu)``)."""
+
+
+def load_with(name_or_file: str | os.PathLike, **overrides) -> Scenario:
+    """:func:`load_scenario` with the :data:`OVERRIDES` given (None leaves a field as it is)."""
+    scenario = load_scenario(name_or_file)
+    unknown = sorted(set(overrides) - set(OVERRIDES))
+    if unknown:
+        raise ScenarioError(f"unknown override {unknown[0]} (allowed: {', '.join(OVERRIDES)})")
+    changes = {OVERRIDES[k]: (zone_tables(v) if k == "zones" else v) for k, v in overrides.items() if v is not None}
+    return scenario.with_changes(changes) if changes else scenario
 
 
 def load_scenario(name_or_file: str | os.PathLike) -> Scenario:

@@ -24,7 +24,7 @@ import time
 
 import numpy as np
 
-import admpcc
+from .._sim import BatchSim
 
 from ..gym import RaceEnv, RaceVectorEnv
 from ..gym.observation import to_inputs
@@ -88,7 +88,7 @@ def bench_vector(n: int, actions: np.ndarray, seconds: float) -> dict:
     rate = _best_rate(step, n, seconds)
     s = envs.settings
     track = envs.course.track
-    batch = admpcc.BatchSim(track, np.tile(track.start_state(s.theta0, s.vx0), (n, 1)), theta0=[s.theta0] * n,
+    batch = BatchSim(track, np.tile(track.start_state(s.theta0, s.vx0), (n, 1)), theta0=[s.theta0] * n,
                             dt=s.dt, substeps=s.substeps)
     inputs = [to_inputs(a[:n], (n, 2), envs.params) for a in actions]
     raw = _best_rate(lambda i: batch.step(inputs[i % len(inputs)]), n, seconds)

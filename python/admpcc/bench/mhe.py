@@ -18,9 +18,10 @@ import time
 
 import numpy as np
 
-import admpcc
+from .._sim import Sim, SurfaceMap, Track
+from ..model import VehicleParams
 
-from ..estimation import MHE
+from ..estimation import MHE, MHEConfig
 from ..scenarios import load_scenario
 from ..tracks import resolve_track
 
@@ -30,11 +31,11 @@ TARGET_MEDIAN_MS = 1.0
 def record_lap(scenario_name: str = "kart-multi", v_max: float = 18.0, a_lat: float = 6.0):
     """States (n+1, 7) and applied inputs (n, 2) of one lap of the pure-pursuit driver."""
     sc = load_scenario(scenario_name)
-    track = admpcc.Track.from_csv(resolve_track(sc.track), scale=sc.scale)
-    surface = admpcc.SurfaceMap(sc.mu, list(sc.zones_m(track.length)))
-    sim = admpcc.Sim(track, surface, x0=track.start_state(0.0, sc.vx0), theta0=0.0, dt=sc.dt,
+    track = Track.from_csv(resolve_track(sc.track), scale=sc.scale)
+    surface = SurfaceMap(sc.mu, list(sc.zones_m(track.length)))
+    sim = Sim(track, surface, x0=track.start_state(0.0, sc.vx0), theta0=0.0, dt=sc.dt,
                      half_width=1e3)
-    p = admpcc.VehicleParams()
+    p = VehicleParams()
     ref = track.export()
     states, inputs = [sim.state], []
     while sim.laps < 1 and len(inputs) < 20000:
@@ -55,7 +56,8 @@ def record_lap(scenario_name: str = "kart-multi", v_max: float = 18.0, a_lat: fl
 def run(T: int = 10, c: float = 0.8, sigma: float = 1.0, iters: int | None = None) -> dict:
     """Median and p99 update time (ms) of an MHE with window ``T`` over one recorded lap."""
     states, inputs, sc = record_lap()
-    mhe = MHE(T=T, c=c, sigma=sigma) if iters is None else MHE(T=T, c=c, sigma=sigma, iters=iters)
+    extra = {} if iters is None else {"iters": iters}
+    mhe = MHE(MHEConfig(T=T, c=c, sigma=sigma, **extra))
     for x, u in zip(states[:T], np.vstack([np.zeros(2), inputs[: T - 1]])):
         mhe.update(x, u)  # warm-up: imports, caches, a full window
     mhe.reset()

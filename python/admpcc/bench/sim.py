@@ -22,7 +22,8 @@ import time
 
 import numpy as np
 
-import admpcc
+from .._sim import BatchSim, Sim, Track
+from ..model import VehicleParams, eta_from_mu
 
 from ..tracks import resolve_track
 
@@ -40,7 +41,7 @@ class NumpyPlant:
     """
 
     def __init__(self, n, eta, params=None, dt=0.05, substeps=10):
-        p = params or admpcc.VehicleParams()
+        p = params or VehicleParams()
         self.p, self.n, self.dt, self.substeps = p, n, dt, substeps
         self.h = dt / substeps
         e = np.asarray(eta, dtype=float).reshape(-1, 7).T  # (7, 1) broadcasts, (7, N) per car
@@ -173,7 +174,7 @@ def start_states(track, n, rng):
     vx = np.minimum(rng.uniform(9.0, 14.0, n), np.interp(theta, g["theta"], g["vref"]))
     kap = np.interp(theta, g["theta"], g["kappa"])
     x0 = np.array([track.start_state(t, v) for t, v in zip(theta, vx)])
-    x0[:, 5], x0[:, 6] = vx * kap, np.arctan(admpcc.VehicleParams().L * kap)
+    x0[:, 5], x0[:, 6] = vx * kap, np.arctan(VehicleParams().L * kap)
     return x0, theta
 
 
@@ -222,7 +223,7 @@ def _sim_step_us(track, substeps, calls=20000, chunk=40):
     """Mean wall time of ``Sim.step(u)``; the car is reset every ``chunk`` calls (untimed) so it
     stays on the main straight and the projection stays local."""
     x0 = track.start_state(0.0, 10.0)
-    sim = admpcc.Sim(track, x0=x0, theta0=0.0, substeps=substeps)
+    sim = Sim(track, x0=x0, theta0=0.0, substeps=substeps)
     u, total = (0.0, 0.0), 0.0
     for _ in range(calls // chunk):
         sim.reset(x0, 0.0)
@@ -235,8 +236,8 @@ def _sim_step_us(track, substeps, calls=20000, chunk=40):
 
 def run(ns=(1, 64, 1024), seconds=0.5, check=True, k_chunk=200, tol=1e-9, seed=0):
     """Measures both plants at each N and checks they agree; returns a JSON-ready dict."""
-    track, params = admpcc.Track.from_csv(TRACK), admpcc.VehicleParams()
-    eta = np.asarray(admpcc.eta_from_mu(1.2))
+    track, params = Track.from_csv(TRACK), VehicleParams()
+    eta = np.asarray(eta_from_mu(1.2))
     rng = np.random.default_rng(seed)
     results, diffs, crashed, parallel = [], [0.0], [], []
     for n in ns:
@@ -244,7 +245,7 @@ def run(ns=(1, 64, 1024), seconds=0.5, check=True, k_chunk=200, tol=1e-9, seed=0
         plant = NumpyPlant(n, eta, params)
         u = track_inputs(track, plant, x0, k_chunk)
         etas = np.tile(eta, (n, 1))
-        new = lambda: admpcc.BatchSim(track, x0, etas=etas, theta0=list(theta0), params=params)  # noqa: E731
+        new = lambda: BatchSim(track, x0, etas=etas, theta0=list(theta0), params=params)  # noqa: E731
         if check:
             out = new().rollout(u)
             abs_d, rel_d = compare(out["states"], plant.rollout(x0, u))

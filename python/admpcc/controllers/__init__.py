@@ -5,16 +5,17 @@
 * ``diff-mpcc`` (:mod:`.diff_mpcc`): ``eta_gt``, PaIML's ``q``.
 * ``ad-mpcc`` (:mod:`.ad_mpcc`): the MHE's ``eta`` and PaIML's ``q`` from it.
 
-:func:`make_controller` builds one by name from a scenario (:mod:`.registry`); every controller
+Every controller is built from ``(track, settings, params)``: the track, its
+:class:`ControllerSettings` (:mod:`.settings`, the one tree of settings) and the car;
+:func:`make_controller` builds one by name from a scenario (:mod:`.registry`). Every controller
 is a :class:`Controller` (:mod:`.base`), and all four share :class:`MPCCLoop`.
 """
 
-from .ad_mpcc import ADMPCCController
-from .ampcc import AMPCCController
-from .base import Action, Controller, MPCCLoop, Observation
-from .diff_mpcc import DiffMPCCController
-from .mpcc import MPCCController
-from .registry import CONTROLLERS, make_controller
+from .._lazy import lazy
 
-__all__ = ["ADMPCCController", "AMPCCController", "Action", "CONTROLLERS", "Controller", "DiffMPCCController",
-           "MPCCController", "MPCCLoop", "Observation", "make_controller"]
+_EXPORTS = {"ADMPCCController": "ad_mpcc", "AMPCCController": "ampcc", "Action": "base", "Controller": "base",
+            "MPCCLoop": "base", "Observation": "base", "DiffMPCCController": "diff_mpcc",
+            "MPCCController": "mpcc", "CONTROLLERS": "registry", "make_controller": "registry",
+            "ControllerSettings": "settings"}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy(globals(), _EXPORTS)

@@ -4,23 +4,22 @@ from __future__ import annotations
 
 import time
 
+from ..paiml.online import WeightPredictor
 from .ampcc import AdaptiveLoop
 from .base import Action, Observation
 
 
 class ADMPCCController(AdaptiveLoop):
-    """AD-MPCC (paper §III): the MHE's ``eta`` (as :class:`AMPCCController`, with its ``grip``
-    and MHE settings, :class:`AdaptiveLoop`) and ``q`` from PaIML at the current state under the
-    ``eta`` believed at the car (the authors' code used the nominal ``eta`` here). ``model`` and
-    ``q_period`` as for :class:`DiffMPCCController`."""
+    """AD-MPCC (paper §III): the MHE's ``eta`` (as :class:`AMPCCController`, with its grip and
+    MHE settings, :class:`AdaptiveLoop`) and ``q`` from PaIML (``settings.paiml``) at the current
+    state under the ``eta`` believed at the car (the authors' code used the nominal ``eta``
+    here); the arguments are :class:`MPCCLoop`'s."""
 
     name = "ad-mpcc"
 
-    def __init__(self, track, *, model=None, q_period: int = 1, **settings):
-        from ..paiml import WeightPredictor
-
-        super().__init__(track, **settings)
-        self.weights = WeightPredictor(model, q_period, self.params, self.mpcc.ref)
+    def __init__(self, track, settings=None, params=None, *, half_width=None):
+        super().__init__(track, settings, params, half_width=half_width)
+        self.weights = WeightPredictor.from_settings(self.settings.paiml, self.params, self.mpcc.ref)
 
     def reset(self, obs: Observation) -> None:
         self.weights.reset()

@@ -7,30 +7,23 @@ import time
 
 import numpy as np
 
-from ..defaults import ETA_GT, GRIP, GRIPS, MHE_SINGLE
+from ..defaults import ETA_GT
+from ..estimation.mhe import MHE
+from ..grip.belief import GripBelief
 from .base import Action, MPCCLoop, Observation
 
 
 class Road:
-    """The adaptive controllers' view of the road: the MHE (paper eq. 4, prior ``eta_gt`` or the
-    centre ``mhe_prior`` names, :mod:`admpcc.estimation`) and, with ``grip == "map"``, a
+    """The adaptive controllers' view of the road: the MHE (paper eq. 4, ``settings.mhe``,
+    :mod:`admpcc.estimation`) and, with ``settings.grip.mode == "map"``, a
     :class:`admpcc.grip.GripBelief` fed from it. ``update`` returns the ``eta`` at the car (for
     the logs and PaIML's features) and what the MPCC plans with (that ``eta``, or a function of
     ``theta`` from the map)."""
 
-    def __init__(self, loop: MPCCLoop, mhe_T: int, mhe_c: float, mhe_sigma: float, mhe_prior: str,
-                 grip: str, grip_settings=None):
-        from ..estimation import MHE
-        from ..grip import GripBelief, GripSettings
-
-        if grip not in GRIPS:
-            raise ValueError(f"unknown grip {grip!r}; choose one of {', '.join(GRIPS)}")
-        if mhe_prior == "map" and grip != "map":
-            raise ValueError("mhe_prior 'map' needs grip 'map'")
-        self.mhe = MHE(T=mhe_T, c=mhe_c, sigma=mhe_sigma, eta_gt=ETA_GT, params=loop.params,
-                       dt=loop.mpcc.config.dt, prior=mhe_prior)
-        self.belief = (GripBelief(loop.mpcc.ref.length, loop.params, grip_settings or GripSettings())
-                       if grip == "map" else None)
+    def __init__(self, loop: MPCCLoop):
+        s, config = loop.settings, loop.mpcc.config
+        self.mhe = MHE(s.mhe, eta_gt=ETA_GT, params=loop.params, dt=config.dt, substeps=config.M)
+        self.belief = GripBelief(loop.mpcc.ref.length, loop.params, s.grip) if s.grip.mode == "map" else None
 
     def reset(self) -> None:
         """A new run: the MHE forgets its window; the map is kept (what the road was like is
@@ -53,17 +46,12 @@ class Road:
 
 
 class AdaptiveLoop(MPCCLoop):
-    """The MPCC loop with a :class:`Road`: what A-MPCC and AD-MPCC share. ``mhe_T``, ``mhe_c``,
-    ``mhe_sigma``, ``mhe_prior``: the MHE's window, forgetting factor, prior weight (SPEC §4) and
-    prior centre (:data:`admpcc.defaults.MHE_PRIORS`); ``grip``, ``grip_settings``: see
-    :data:`admpcc.defaults.GRIPS` and :class:`admpcc.grip.GripSettings`; the other settings are
-    :class:`MPCCLoop`'s."""
+    """The MPCC loop with a :class:`Road`: what A-MPCC and AD-MPCC share; the MHE is configured
+    by ``settings.mhe`` and the friction map by ``settings.grip``, the rest as :class:`MPCCLoop`."""
 
-    def __init__(self, track, *, mhe_T: int = MHE_SINGLE["T"], mhe_c: float = MHE_SINGLE["c"],
-                 mhe_sigma: float = MHE_SINGLE["sigma"], mhe_prior: str = "paper", grip: str = GRIP,
-                 grip_settings=None, **settings):
-        super().__init__(track, **settings)
-        self.road = Road(self, mhe_T, mhe_c, mhe_sigma, mhe_prior, grip, grip_settings)
+    def __init__(self, track, settings=None, params=None, *, half_width=None):
+        super().__init__(track, settings, params, half_width=half_width)
+        self.road = Road(self)
         self.mhe = self.road.mhe
 
     @property
@@ -78,7 +66,7 @@ class AdaptiveLoop(MPCCLoop):
 
 class AMPCCController(AdaptiveLoop):
     """A-MPCC: the MPCC solved with the MHE's ``eta`` (lowered ahead by the friction map with
-    ``grip == "map"``), fixed ``q``; settings as :class:`AdaptiveLoop`'s.
+    ``settings.grip.mode == "map"``), fixed ``q``; settings as :class:`AdaptiveLoop`'s.
 
     The MHE is fed each measured state with the input the plant applied since the previous one
     (``Observation.u_prev``), then the MPCC solves with the fresh estimate.

@@ -14,8 +14,9 @@ from typing import Protocol
 
 import numpy as np
 
-from ..defaults import DT, Q0, SOLVER, T_H
-from ..model import VehicleParams
+from ..model import ReferencePath, VehicleParams
+from ..mpcc import MPCC
+from .settings import ControllerSettings
 
 
 @dataclass(frozen=True)
@@ -67,22 +68,24 @@ class Controller(Protocol):
 class MPCCLoop:
     """The MPCC of a track, solved every period: what every controller here shares.
 
-    ``solver``, ``T_h``, ``dt``, ``q`` (the fixed weights, where the controller has them),
-    ``params`` and ``half_width`` (the track's corridor, default: the CSV's widths) configure the
-    :class:`admpcc.mpcc.MPCC`.
+    Built from the ``track`` (an :class:`admpcc.Track`; ``half_width``: its corridor, metres
+    from the centre line to either edge, default the CSV's widths), the controller's
+    ``settings`` (:class:`ControllerSettings`; ``settings.mpcc`` configures the
+    :class:`admpcc.mpcc.MPCC`, and its ``q`` is the fixed weights where the controller has them)
+    and the car's ``params``.
     """
 
     name = "mpcc"
 
-    def __init__(self, track, *, solver: str = SOLVER, T_h: int = T_H, dt: float = DT, q=Q0,
-                 params: VehicleParams | None = None, half_width: float | None = None):
-        from ..model import ReferencePath
-        from ..mpcc import MPCC, MPCCConfig
-
+    def __init__(self, track, settings: ControllerSettings | None = None, params: VehicleParams | None = None,
+                 *, half_width: float | None = None):
+        self.settings = ControllerSettings() if settings is None else settings
+        if not isinstance(self.settings, ControllerSettings):
+            raise TypeError(f"settings must be a ControllerSettings, got {type(self.settings).__name__}")
         self.params = params or VehicleParams()
-        self.q = np.asarray(q, dtype=float)
+        self.q = np.asarray(self.settings.mpcc.q, dtype=float)
         ref = ReferencePath.from_export(track.export(), half_width=half_width)
-        self.mpcc = MPCC(ref, MPCCConfig(T_h=T_h, dt=dt, solver=solver, q=tuple(self.q)), self.params)
+        self.mpcc = MPCC(ref, self.settings.mpcc, self.params)
 
     @property
     def failures(self) -> int:

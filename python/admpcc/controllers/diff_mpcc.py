@@ -6,24 +6,22 @@ import time
 
 import numpy as np
 
-from ..defaults import ETA_GT
+from ..paiml.online import WeightPredictor
 from .base import Action, MPCCLoop, Observation
+from .mpcc import fixed_eta
 
 
 class DiffMPCCController(MPCCLoop):
-    """Diff-MPCC (paper §III): ``eta_gt``, and ``q`` from PaIML at the current state under
-    ``eta_gt``. ``model``: a model folder (default: the track's, :func:`admpcc.paiml.model_for_track`);
-    ``q_period``: control steps between two predictions of ``q`` (default 1: every step); the
-    other settings are :class:`MPCCLoop`'s."""
+    """Diff-MPCC (paper §III): a fixed ``eta`` (``eta_gt``, or :func:`~.mpcc.fixed_eta` of the
+    settings), and ``q`` from PaIML at the current state under it (``settings.paiml``: the model
+    and how often it predicts); the arguments are :class:`MPCCLoop`'s."""
 
     name = "diff-mpcc"
 
-    def __init__(self, track, *, model=None, q_period: int = 1, eta=None, **settings):
-        from ..paiml import WeightPredictor
-
-        super().__init__(track, **settings)
-        self.eta = np.asarray(ETA_GT if eta is None else eta, dtype=float)
-        self.weights = WeightPredictor(model, q_period, self.params, self.mpcc.ref)
+    def __init__(self, track, settings=None, params=None, *, half_width=None):
+        super().__init__(track, settings, params, half_width=half_width)
+        self.eta = fixed_eta(self.settings)
+        self.weights = WeightPredictor.from_settings(self.settings.paiml, self.params, self.mpcc.ref)
 
     def reset(self, obs: Observation) -> None:
         self.weights.reset()

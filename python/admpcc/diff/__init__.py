@@ -6,8 +6,9 @@
 * :mod:`.check`: the paper scenario, finite-difference checks, a traced Algorithm 1.
 """
 
-from .algorithm import GAMMA0, Optimization, optimize
-from .loss import stage_cost
-from .rollout import DiffMPCC, Rollout
+from .._lazy import lazy
 
-__all__ = ["DiffMPCC", "GAMMA0", "Optimization", "Rollout", "optimize", "stage_cost"]
+_EXPORTS = {"GAMMA0": "algorithm", "Optimization": "algorithm", "optimize": "algorithm", "stage_cost": "loss",
+            "DiffMPCC": "rollout", "Rollout": "rollout"}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy(globals(), _EXPORTS)

@@ -15,6 +15,7 @@ from .. import _sim
 from ..defaults import DT, ETA_GT, MHE_MULTI, MHE_SINGLE
 from ..model import effective_peak_friction, eta_from_mu, tyre_friction
 from .mhe import MHE
+from .settings import MHEConfig
 
 IDENT_MUS = (0.6, 0.8, 1.0, 1.2)
 IDENT_TOL, STEP_TOL, DRIFT_TOL = 0.05, 0.10, 0.02
@@ -84,7 +85,7 @@ def check(json: bool = False, prior: str = "paper") -> dict:
     """
     cases = []
     for mu in IDENT_MUS:
-        rows = drive(lambda t, mu=mu: mu, ramp_ay(0.9 * mu), MHE(**MHE_SINGLE, prior=prior), t_end=4.0)
+        rows = drive(lambda t, mu=mu: mu, ramp_ay(0.9 * mu), MHE(MHEConfig(**MHE_SINGLE, prior=prior)), t_end=4.0)
         settle = _settle_time(rows, IDENT_TOL)
         err = float(np.max(np.abs(rows[rows[:, 0] >= IDENT_SETTLE_S, 1] / mu - 1.0)))
         util = float(np.min(np.max(rows[:, 3:5], axis=0)))
@@ -93,7 +94,7 @@ def check(json: bool = False, prior: str = "paper") -> dict:
                       "settle_s": settle, "max_rel_err": err,
                       "pass": settle <= IDENT_SETTLE_S and util > 0.8 and err <= IDENT_TOL})
     t_step = 3.0
-    rows = drive(lambda t: 1.2 if t < t_step else 0.7, ramp_ay(0.9 * 1.2), MHE(**MHE_MULTI, prior=prior), t_end=5.0)
+    rows = drive(lambda t: 1.2 if t < t_step else 0.7, ramp_ay(0.9 * 1.2), MHE(MHEConfig(**MHE_MULTI, prior=prior)), t_end=5.0)
     settle = _settle_time(rows, STEP_TOL, t_from=t_step)
     util = float(np.min(np.max(rows[(rows[:, 0] > 1.0) & (rows[:, 0] < t_step), 3:5], axis=0)))
     err = float(np.max(np.abs(rows[rows[:, 0] >= t_step + STEP_SETTLE_S, 1] / 0.7 - 1.0)))
@@ -107,7 +108,7 @@ def check(json: bool = False, prior: str = "paper") -> dict:
     for label, settings in (("single", MHE_SINGLE), ("multi", MHE_MULTI)):
         for name, ay, accel in (("straight", weave, surge),
                                 (f"gentle corner {GENTLE_AY_G} g", ramp_ay(GENTLE_AY_G), None)):
-            rows = drive(lambda t: 0.7, ay, MHE(**settings, prior=prior), t_end=4.0, accel_of_t=accel)
+            rows = drive(lambda t: 0.7, ay, MHE(MHEConfig(**settings, prior=prior)), t_end=4.0, accel_of_t=accel)
             drift = float(np.max(np.abs(rows[:, 1] / prior_mu - 1.0)))
             cases.append({"name": f"{name}, mu=0.7, {label}-surface settings", "kind": "drift",
                           "mu_true": 0.7, "settings": dict(settings),

@@ -76,8 +76,9 @@ from collections import deque
 import numpy as np
 
 from .. import _sim
-from ..defaults import DT, ETA_GT, M_MPCC, MHE_PRIORS, MHE_SINGLE
+from ..defaults import DT, ETA_GT, M_MPCC
 from ..model import NETA, VehicleParams, effective_peak_friction, tyre_friction
+from .settings import MHEConfig
 
 D_BOUNDS = (0.4, 1.5)
 CA_BOUNDS_REL = (0.5, 1.5)
@@ -93,22 +94,22 @@ def utilisation(x, eta, params: VehicleParams | None = None) -> float:
 
 
 class MHE:
-    """Prior-regularised MHE with exponential forgetting; ``update`` once per control period."""
+    """Prior-regularised MHE with exponential forgetting; ``update`` once per control period.
 
-    def __init__(self, T: int = MHE_SINGLE["T"], c: float = MHE_SINGLE["c"],
-                 sigma: float = MHE_SINGLE["sigma"], eta_gt=ETA_GT, params: VehicleParams | None = None,
-                 dt: float = DT, substeps: int = M_MPCC,
-                 iters: int = 3, accel_scale: float = 0.05 * 9.81, v_min: float = 2.0,
-                 prior: str = "paper", identified_utilisation: float = 0.8):
-        if T < 2 or not 0.0 < c <= 1.0 or sigma < 0.0 or iters < 1:
-            raise ValueError(f"need T >= 2, 0 < c <= 1, sigma >= 0, iters >= 1; "
-                             f"got {T}, {c}, {sigma}, {iters}")
-        if prior not in MHE_PRIORS:
-            raise ValueError(f"unknown MHE prior {prior!r}; choose one of {', '.join(MHE_PRIORS)}")
-        self.prior, self.identified_utilisation = prior, float(identified_utilisation)
+    ``config``: the estimator's settings (:class:`MHEConfig`); ``eta_gt``: the prior's nominal
+    centre; ``params``: the car; ``dt`` and ``substeps``: the control period and the model's RK4
+    sub-steps (the MPCC's)."""
+
+    def __init__(self, config: MHEConfig | None = None, *, eta_gt=ETA_GT, params: VehicleParams | None = None,
+                 dt: float = DT, substeps: int = M_MPCC):
+        config = MHEConfig() if config is None else config
+        if not isinstance(config, MHEConfig):
+            raise TypeError(f"config must be an MHEConfig, got {type(config).__name__}")
+        self.config = config
+        self.prior, self.identified_utilisation = config.prior, config.identified_utilisation
         self.params = params or VehicleParams()
-        self.T, self.c, self.sigma, self.iters = int(T), float(c), float(sigma), int(iters)
-        self.dt, self.substeps, self.v_min = float(dt), int(substeps), float(v_min)
+        self.T, self.c, self.sigma, self.iters = config.T, config.c, config.sigma, config.iters
+        self.dt, self.substeps, self.v_min = float(dt), int(substeps), config.v_min
         self.eta_gt = np.asarray(eta_gt, dtype=float).copy()
         self._c_axle = self.eta_gt[_C]
         self._bcd = self.eta_gt[_B] * self._c_axle * self.eta_gt[_D]
@@ -117,9 +118,10 @@ class MHE:
         self.p_gt = self.eta_gt[[0, 3, 6]].copy()
         self.lo = np.array([D_BOUNDS[0], D_BOUNDS[0], CA_BOUNDS_REL[0] * self.p_gt[2]])
         self.hi = np.array([D_BOUNDS[1], D_BOUNDS[1], CA_BOUNDS_REL[1] * self.p_gt[2]])
+        a = config.accel_scale
         p = self.params
         k = math.sqrt(p.Iz / p.m)
-        a, dt2 = accel_scale, self.dt * self.dt / 2.0
+        dt2 = self.dt * self.dt / 2.0
         self.state_scale = np.array([a * dt2, a * dt2, a / k * dt2, a * self.dt, a * self.dt,
                                      a / k * self.dt, p.ddelta_max * self.dt])
         self.reset()

@@ -23,11 +23,20 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import settings as check
+from ..defaults import GRIP, GRIPS
+
 
 @dataclass(frozen=True)
 class GripSettings:
-    """How :class:`GripMap` learns and what it tells."""
+    """Whether an adaptive controller plans with a friction map, how :class:`GripMap` learns and
+    what it tells."""
 
+    mode: str = GRIP
+    """``"map"``: the adaptive controllers (``a-mpcc``, ``ad-mpcc``) plan each stage with the map
+    (:class:`admpcc.grip.GripBelief`); ``"none"``: with the MHE's current estimate alone (the
+    paper's controller, which ``admpcc reproduce`` races). Default and why:
+    :data:`admpcc.defaults.GRIP`."""
     cell_m: float = 5.0
     """Cell length along the centre line, m: about a car length, under the shortest zone."""
     utilisation: float = 0.8
@@ -51,12 +60,11 @@ class GripSettings:
     estimate within its error, the estimate stands, so a dry lap costs nothing."""
 
     def __post_init__(self):
-        for name in ("cell_m", "half_life_s", "noise"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"GripSettings.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("utilisation", "min_weight", "margin", "spread_m", "tolerance"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"GripSettings.{name} must be >= 0, got {getattr(self, name)!r}")
+        check.check_fields(self, {
+            "mode": check.one_of(*GRIPS), "cell_m": check.positive, "utilisation": check.non_negative,
+            "half_life_s": check.positive, "min_weight": check.non_negative, "noise": check.positive,
+            "margin": check.non_negative, "spread_m": check.non_negative, "tolerance": check.non_negative,
+        })
 
 
 class GripMap:
@@ -160,7 +168,7 @@ class GripMap:
     @classmethod
     def from_dict(cls, data: dict) -> GripMap:
         """The map :meth:`to_dict` described."""
-        out = cls(data["length_m"], GripSettings(**data["settings"]))
+        out = cls(data["length_m"], check.from_dict(GripSettings, data["settings"]))
         arrays = [np.asarray(data[k], dtype=float) for k in ("weight", "sum", "sum2")]
         if any(a.shape != (out.cells,) for a in arrays):
             raise ValueError(f"a grip map of {out.cells} cells needs arrays of that length")

@@ -10,14 +10,9 @@ The names below load their modules on first use, so that the command line's pars
 import CasADi or Dask.
 """
 
-import importlib
+from .._lazy import lazy
 
 _EXPORTS = {"PAPER_MUS": "states", "collect": "states", "read_states": "states", "generate": "pipeline",
             "info": "pipeline", "LabelError": "settings", "LabelSettings": "settings"}
 __all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name):
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__, __dir__ = lazy(globals(), _EXPORTS)

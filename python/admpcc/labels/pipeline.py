@@ -12,7 +12,6 @@ anything is written.
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import sys
 import time
@@ -22,7 +21,7 @@ from ..executors import ExecutorError, TaskError, make_executor
 from ..provenance import code_version, machine, now
 from ..tracks import read_track_csv, resolve_track
 from .settings import LabelError, LabelSettings, problem_spec, settings_hash
-from .states import read_states
+from .states import read_states, states_scenario
 from .store import LabelStore
 from .task import label
 
@@ -38,22 +37,13 @@ def plan(table, stride: int = 1, limit: int | None = None) -> list[dict]:
 def prepare(states_dir, settings: LabelSettings):
     """``(states manifest, states table, problem, settings hash)`` of a states folder."""
     manifest, table = read_states(states_dir)
-    sc = manifest["scenario"]
+    scenario = states_scenario(manifest)
     try:
-        xy, w_right, w_left = read_track_csv(resolve_track(sc["track"]))
+        xy, w_right, w_left = read_track_csv(resolve_track(scenario.track))
     except LookupError as e:
         raise LabelError(f"the states' track: {e}") from None
-    problem = problem_spec(sc, (xy[:, 0], xy[:, 1], w_right, w_left), sc["T_h"])
+    problem = problem_spec(scenario, (xy[:, 0], xy[:, 1], w_right, w_left), settings)
     return manifest, table, problem, settings_hash(settings, problem)
-
-
-def mpcc_config(problem: dict, settings: LabelSettings) -> dict:
-    """Every setting of the MPCC whose labels these are (its defaults included), so that a set
-    is never continued with an MPCC the code now configures otherwise."""
-    from ..mpcc import MPCCConfig
-
-    config = dataclasses.asdict(MPCCConfig(T_h=problem["T_h"], dt=problem["dt"], solver=settings.solver))
-    return json.loads(json.dumps(config))  # as the manifest holds it: lists, not tuples
 
 
 def _check_manifest(store: LabelStore, digest: str, settings: LabelSettings, mpcc: dict) -> dict | None:
@@ -80,7 +70,7 @@ def generate(states_dir, out, *, settings: LabelSettings = LabelSettings(), stri
     states_manifest, table, problem, digest = prepare(states_dir, settings)
     todo_all = plan(table, stride, limit)
     store = LabelStore(out)
-    mpcc = mpcc_config(problem, settings)
+    mpcc = problem["mpcc"]  # every setting of the MPCC whose labels these are, defaults included
     old = _check_manifest(store, digest, settings, mpcc)
     store.lock()
     try:

@@ -14,6 +14,7 @@ import numpy as np
 from ..defaults import ITERS, Q0, Q_HIGH, Q_LOW, SOLVER, SOLVERS, H
 from ..diff import GAMMA0
 from ..provenance import stable_hash
+from ..settings import to_dict
 from ..smoothed import EPS1, EPS2
 
 
@@ -46,12 +47,15 @@ class LabelSettings:
             raise LabelError(f"unknown solver {self.solver!r}; choose one of {', '.join(SOLVERS)}")
 
 
-def problem_spec(scenario, track_points, T_h: int) -> dict:
+def problem_spec(scenario, track_points, settings: LabelSettings) -> dict:
     """The problem every label of a states file shares: the track's points (so that a worker
-    needs no track file), its scale and half width, the control period and the MPCC's horizon."""
+    needs no track file), its scale and half width, the control period and the whole MPCC
+    configuration of the states' scenario (:func:`admpcc.settings.to_dict`), with the labels'
+    solver."""
     x, y, w_right, w_left = (np.asarray(a, dtype=float).tolist() for a in track_points)
-    return {"track": scenario["track"], "scale": scenario["scale"], "half_width": scenario["half_width"],
-            "dt": scenario["dt"], "T_h": T_h, "points": {"x": x, "y": y, "w_right": w_right, "w_left": w_left}}
+    mpcc = dataclasses.replace(scenario.controller.mpcc, solver=settings.solver)
+    return {"track": scenario.track, "scale": scenario.scale, "half_width": scenario.half_width,
+            "dt": scenario.dt, "mpcc": to_dict(mpcc), "points": {"x": x, "y": y, "w_right": w_right, "w_left": w_left}}
 
 
 def settings_hash(settings: LabelSettings, problem: dict) -> str:

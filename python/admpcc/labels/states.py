@@ -8,7 +8,6 @@ manifest says where it crashed. Written as ``DIR/states.parquet`` and ``DIR/mani
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from pathlib import Path
 
@@ -19,7 +18,8 @@ import pyarrow.parquet as pq
 from ..defaults import SOLVER
 from ..model import ETA_NAMES, STATE_NAMES, eta_from_mu
 from ..provenance import code_version, machine, now, stable_hash, write_json
-from ..scenarios import load_scenario
+from ..race import run_race
+from ..scenarios import Scenario, load_with, parse_scenario
 
 PAPER_MUS = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2)
 """Default frictions: 0.5 to 1.2 in steps of 0.1."""
@@ -32,26 +32,11 @@ def state_id(mu: float, step: int) -> str:
     return f"mu{mu:.2f}-k{step:05d}"
 
 
-def _scenario(name: str, mu: float, laps: int, track: str | None = None, scale: float | None = None):
-    s = load_scenario(name)
-    where = {k: v for k, v in (("track", track), ("scale", scale)) if v is not None}
-    return dataclasses.replace(s, mu=float(mu), zones=(), laps=laps, **where)
-
-
-def scenario_record(s) -> dict:
-    """The parts of a scenario that shape the states and their labels."""
-    return {"name": s.name, "track": s.track, "scale": s.scale, "half_width": s.half_width, "vx0": s.vx0,
-            "dt": s.dt, "laps": s.laps, "T_h": s.controller.T_h}
-
-
 def collect(out, scenario: str = "single-surface", mus=PAPER_MUS, laps: int = 1, every: int = 2,
             solver: str = SOLVER, progress: bool = True, track: str | None = None,
             scale: float | None = None) -> dict:
     """Drive the laps, write the states and the manifest into ``out``; return the manifest.
     ``track`` and ``scale`` replace the scenario's where given (labels of another circuit)."""
-    from ..controllers import MPCCController
-    from ..race import run_race
-
     if scale is not None and not scale > 0:
         raise ValueError(f"--scale must be > 0, got {scale}")
     if every < 1 or laps < 1:
@@ -60,17 +45,12 @@ def collect(out, scenario: str = "single-surface", mus=PAPER_MUS, laps: int = 1,
         raise ValueError(f"--mu needs frictions in (0, 2], got {list(mus)}")
     out = Path(out)
     started, rows, runs = time.perf_counter(), [], []
-    base = None
+    base = load_with(scenario, track=track, scale=scale, laps=laps, solver=solver)
     for mu in mus:
-        s = _scenario(scenario, mu, laps, track, scale)
-        base = base or s
+        # One surface, and the MPCC that knows it (controller.mu: it plans with eta(mu)).
+        s = base.with_changes({"surface.mu": float(mu), "surface.zones": [], "controller.mu": float(mu)})
         eta = eta_from_mu(mu)
-
-        def factory(track, s=s, eta=eta):
-            return MPCCController(track, solver=solver, T_h=s.controller.T_h, dt=s.dt, q=s.controller.q,
-                                  eta=eta, half_width=s.half_width)
-
-        summary, rec, _, _, driven = run_race(s, progress=progress, controller_factory=factory)
+        summary, rec, _, _, driven = run_race(s, "mpcc", progress=progress)
         for k, row in enumerate(rec.rows):
             if k % every:
                 continue
@@ -89,8 +69,8 @@ def collect(out, scenario: str = "single-surface", mus=PAPER_MUS, laps: int = 1,
     part = out / f".{STATES_FILE}.part"
     pq.write_table(table, part)
     part.replace(out / STATES_FILE)
-    settings = {"scenario": scenario_record(base), "mus": [float(m) for m in mus], "laps": laps, "every": every,
-                "solver": solver, "q": list(base.controller.q)}
+    # The whole scenario, controller settings included: what the states and their labels depend on.
+    settings = {"scenario": base.to_dict(), "mus": [float(m) for m in mus], "laps": laps, "every": every}
     manifest = {"kind": "admpcc states", **settings, "settings_hash": stable_hash(settings),
                 "rows": len(rows), "laps_driven": runs, "code_version": code_version(), "machine": machine(),
                 "created": now(), "seconds": round(time.perf_counter() - started, 1)}
@@ -107,6 +87,17 @@ def format_collect(manifest: dict) -> str:
         lines.append(f"mu {r['mu']:.2f}: {r['completed_laps']} laps{crash}, {r['states']} states, "
                      f"{r['solver_failures']} solver failures")
     return "\n".join(lines)
+
+
+def states_scenario(manifest: dict) -> Scenario:
+    """The scenario a states manifest recorded. States collected before the settings tree
+    recorded only its track, corridor, period and horizon (``T_h``); they read as that scenario
+    with every other setting at today's defaults."""
+    doc = dict(manifest["scenario"])
+    if "controller" not in doc:
+        doc = {k: v for k, v in doc.items() if k in ("name", "track", "scale", "half_width", "vx0", "dt", "laps")}
+        doc.update(surface={}, controller={"mpcc": {"T_h": manifest["scenario"]["T_h"]}})
+    return parse_scenario(doc, doc.get("name", "states"), "the states' manifest")
 
 
 def read_states(states_dir) -> tuple[dict, "pa.Table"]:

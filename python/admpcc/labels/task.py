@@ -17,10 +17,15 @@ import time
 
 import numpy as np
 
+from .._sim import Sim, SurfaceMap, Track
 from ..defaults import Q0
-from ..model import ETA_NAMES, STATE_NAMES, eta_from_mu
+from ..diff import DiffMPCC
+from ..model import ETA_NAMES, STATE_NAMES, ReferencePath, eta_from_mu
+from ..mpcc import MPCC, MPCCConfig
 from ..paiml.features import PAPER_FEATURES, paper_features
 from ..provenance import stable_hash
+from ..settings import from_dict
+from ..smoothed import NewtonFailure, SingularKKT
 from .schema import Q_NAMES, complete_row
 
 PROGRESS_TOL = 0.01
@@ -31,17 +36,12 @@ _SOLVERS: dict[str, object] = {}
 
 def _diff_mpcc(problem: dict, settings: dict):
     """The :class:`admpcc.diff.DiffMPCC` of ``problem``, built once per process."""
-    key = stable_hash([problem, settings["solver"]])
+    key = stable_hash(problem)
     if key not in _SOLVERS:
-        from .. import Track
-        from ..diff import DiffMPCC
-        from ..model import ReferencePath
-        from ..mpcc import MPCC, MPCCConfig
-
         pts = problem["points"]
         track = Track.from_arrays(pts["x"], pts["y"], pts["w_right"], pts["w_left"], scale=problem["scale"])
         ref = ReferencePath.from_export(track.export(), half_width=problem["half_width"])
-        config = MPCCConfig(T_h=problem["T_h"], dt=problem["dt"], solver=settings["solver"])
+        config = from_dict(MPCCConfig, problem["mpcc"])
         _SOLVERS.clear()  # one problem per worker at a time
         _SOLVERS[key] = DiffMPCC(MPCC(ref, config), track)
     return _SOLVERS[key]
@@ -49,8 +49,6 @@ def _diff_mpcc(problem: dict, settings: dict):
 
 def _drive(diff, problem: dict, x, theta: float, mu: float, q, steps: int) -> dict:
     """The real MPCC at weights ``q`` on the plant from ``(x, theta)`` for ``steps`` steps."""
-    from .. import Sim, SurfaceMap
-
     eta, track = eta_from_mu(mu), diff.track
     sim = Sim(track, SurfaceMap(mu), x0=x, theta0=theta, dt=problem["dt"], half_width=problem["half_width"])
     mpcc = diff.mpcc
@@ -89,8 +87,6 @@ def _validation(diff, problem, settings, x, theta, mu, q) -> dict:
 def label(state: dict, problem: dict, settings: dict, settings_hash: str) -> dict:
     """The row of one label (the module docstring); never raises for a numerical failure:
     the row's ``status`` is ``failed`` and ``reason`` says why."""
-    from ..smoothed import NewtonFailure, SingularKKT
-
     started = time.perf_counter()
     mu, theta = float(state["mu"]), float(state["theta"])
     x = np.array([state[n] for n in STATE_NAMES], dtype=float)

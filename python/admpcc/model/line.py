@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import settings as check
+
 
 @dataclass(frozen=True)
 class LineSettings:
@@ -51,6 +53,10 @@ class LineSettings:
     offset_weight: float = 1e-3
     """Weight of the offset, per m^2: small, so that the line leaves the centre line wherever that
     lowers its curvature noticeably, and stays on it on straights."""
+
+    def __post_init__(self):
+        check.check_fields(self, {"spacing": check.positive, "margin": check.non_negative,
+                                  "rate_weight": check.non_negative, "offset_weight": check.non_negative})
 
 
 def _offset(ref, settings: LineSettings) -> np.ndarray:

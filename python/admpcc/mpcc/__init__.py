@@ -7,7 +7,8 @@
 * :mod:`.solver`: :class:`MPCC`, solved every control period with a warm start.
 """
 
-from .settings import MPCCConfig
-from .solver import MPCC, MPCCResult
+from .._lazy import lazy
 
-__all__ = ["MPCC", "MPCCConfig", "MPCCResult"]
+_EXPORTS = {"MPCCConfig": "settings", "MPCC": "solver", "MPCCResult": "solver"}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy(globals(), _EXPORTS)

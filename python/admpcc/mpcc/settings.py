@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from ..defaults import DT, M_MPCC, Q0, SOLVER, T_H
+from .. import settings as check
+from ..defaults import DT, M_MPCC, Q0, SOLVER, SOLVERS, T_H
 from ..model.line import LineSettings
 
 
@@ -54,7 +55,7 @@ class MPCCConfig:
     """With ``line``: every stage after the first within this distance of the driving line, m
     (soft rows, with the speed rows' penalty), so that the envelope it is held under is that of
     the line it is on; None: no such rows."""
-    line_settings: LineSettings = LineSettings()
+    line_settings: LineSettings = field(default_factory=LineSettings)
     """How the driving line is found (:class:`admpcc.model.line.LineSettings`)."""
     speed_rows: bool = True
     """Hold ``vx`` of every stage after the first under the viability envelope
@@ -86,6 +87,23 @@ class MPCCConfig:
     """Solver tolerance on the scaled problem (1e-4 gives the same laps with more iterations)."""
     cost_scale: float = 1e-3
     """Factor on the cost: brings it (about 1e5 per horizon) near unit size for the solvers."""
+
+    def __post_init__(self):
+        slack = check.vector(2, check.non_negative, "(linear, quadratic)")
+        maybe_positive = check.optional(check.positive)
+        check.check_fields(self, {
+            "T_h": check.integer(), "dt": check.number(0.0, 1.0, lo_open=True), "M": check.integer(),
+            "solver": check.one_of(*SOLVERS), "q": check.vector(3, check.positive, "[q_c, q_l, q_v]"),
+            "r_ddelta": check.non_negative, "r_accel": check.non_negative, "v_max": check.positive,
+            "delta_max": maybe_positive, "ddelta_max": maybe_positive, "accel_max": maybe_positive,
+            "vx_min": check.non_negative, "boundary_margin": check.non_negative, "line": check.flag,
+            "tube": maybe_positive, "speed_rows": check.flag, "profile_factor": check.share,
+            "terminal_lookahead": check.non_negative, "edge_slack": slack, "speed_slack": slack,
+            "tyre_slack": slack, "slip_factor": check.positive, "compiled": check.flag,
+            "max_iter": check.integer(), "tol": check.positive, "cost_scale": check.positive,
+        })
+        if not isinstance(self.line_settings, LineSettings):
+            raise check.SettingsError("line_settings", f"must be a LineSettings, got {self.line_settings!r}")
 
     def limits(self, params) -> dict:
         """``delta_max``, ``ddelta_max`` and ``accel_max``: this configuration's where set, else the

@@ -8,9 +8,10 @@ the controller believes and the car's state, learned from the Diff-MPCC's labels
   track gets (:func:`model_for_track`).
 """
 
-from .features import FEATURE_SETS, PAPER_FEATURES, paper_features
-from .model import ANY_TRACK_MODEL, PAPER_MODEL, ModelError, PaIMLModel
-from .online import WeightPredictor, model_for_track
+from .._lazy import lazy
 
-__all__ = ["ANY_TRACK_MODEL", "FEATURE_SETS", "ModelError", "PAPER_FEATURES", "PAPER_MODEL", "PaIMLModel",
-           "WeightPredictor", "model_for_track", "paper_features"]
+_EXPORTS = {"FEATURE_SETS": "features", "PAPER_FEATURES": "features", "paper_features": "features",
+            "ANY_TRACK_MODEL": "model", "PAPER_MODEL": "model", "ModelError": "model", "PaIMLModel": "model",
+            "WeightPredictor": "online", "model_for_track": "online"}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy(globals(), _EXPORTS)

@@ -70,6 +70,11 @@ class WeightPredictor:
         self.period, self.params = period, params
         self.reset()
 
+    @classmethod
+    def from_settings(cls, settings, params=None, ref=None) -> WeightPredictor:
+        """The predictor a :class:`admpcc.paiml.PaimlSettings` describes."""
+        return cls(settings.model, settings.q_period, params, ref)
+
     def reset(self) -> None:
         self.clamped, self._k, self.q = 0, 0, None
 

@@ -8,6 +8,8 @@ controller is to other surface layouts.
 * :mod:`.pipeline`: :func:`reproduce`, which ties them into ``report.md``.
 """
 
-from .pipeline import reproduce
+from .._lazy import lazy
 
-__all__ = ["reproduce"]
+_EXPORTS = {"reproduce": "pipeline"}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy(globals(), _EXPORTS)

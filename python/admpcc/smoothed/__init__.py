@@ -7,10 +7,10 @@
 * :mod:`.sensitivities`: ``dz/dp`` by the implicit function theorem.
 """
 
-from .kkt import KKTMatrix, SingularKKT
-from .newton import NewtonFailure
-from .problem import EPS1, EPS2, PjSolution, SmoothedMPCC, SmoothedProblem
-from .sensitivities import N_DIR
+from .._lazy import lazy
 
-__all__ = ["EPS1", "EPS2", "KKTMatrix", "NewtonFailure", "N_DIR", "PjSolution", "SingularKKT",
-           "SmoothedMPCC", "SmoothedProblem"]
+_EXPORTS = {"KKTMatrix": "kkt", "SingularKKT": "kkt", "NewtonFailure": "newton", "EPS1": "problem",
+            "EPS2": "problem", "PjSolution": "problem", "SmoothedMPCC": "problem", "SmoothedProblem": "problem",
+            "N_DIR": "sensitivities"}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy(globals(), _EXPORTS)

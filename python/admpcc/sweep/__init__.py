@@ -8,13 +8,11 @@ it crashes where it does not.
 * :mod:`.pipeline`: :func:`sweep`, which ties them together.
 """
 
-from ..runs import run_spec, scenario_of
-from .montage import montage_png
-from .pipeline import SweepResult, sweep
-from .plan import ALL, SweepSpec, plan_sweep, resolve_tracks
-from .runner import StaleRunError, check_resumable, run_sweep
-from .table import COLUMNS, markdown, table_rows, write_table_csv
+from .._lazy import lazy
 
-__all__ = ["ALL", "COLUMNS", "StaleRunError", "SweepResult", "SweepSpec", "check_resumable", "markdown",
-           "montage_png", "plan_sweep", "resolve_tracks", "run_spec", "run_sweep", "scenario_of", "sweep",
-           "table_rows", "write_table_csv"]
+_EXPORTS = {"run_spec": "..runs", "scenario_of": "..runs", "montage_png": "montage", "SweepResult": "pipeline",
+            "sweep": "pipeline", "ALL": "plan", "SweepSpec": "plan", "plan_sweep": "plan", "resolve_tracks": "plan",
+            "StaleRunError": "runner", "check_resumable": "runner", "run_sweep": "runner", "COLUMNS": "table",
+            "markdown": "table", "table_rows": "table", "write_table_csv": "table"}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy(globals(), _EXPORTS)

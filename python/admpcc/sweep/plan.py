@@ -102,7 +102,7 @@ def plan_sweep(tracks, controller: str, scenario: str, solvers=(None,), scale: f
         scenario = str(Path(scenario).expanduser().resolve())
     if grip is not None and grip not in GRIPS:
         raise ValueError(f"unknown grip {grip!r}; choose one of {', '.join(GRIPS)}")
-    solvers = [s or base.controller.solver for s in solvers]
+    solvers = [s or base.controller.mpcc.solver for s in solvers]
     for s in solvers:
         if s not in SOLVERS:
             raise ValueError(f"unknown solver {s!r}; choose one of {', '.join(SOLVERS)}")
