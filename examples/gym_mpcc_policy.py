@@ -16,7 +16,7 @@ import numpy as np
 
 import admpcc
 import admpcc.gym
-from admpcc.controllers import MPCCController, Observation
+from admpcc.controllers import ControllerSettings, MPCCController, Observation
 
 
 def main() -> None:
@@ -28,7 +28,7 @@ def main() -> None:
     race = env.unwrapped
     params, length = race.params, race.course.length
     scale = np.array([params.ddelta_max, params.accel_max * params.m])
-    controller = MPCCController(race.course.track, solver="fatrop", half_width=4.0)
+    controller = MPCCController(race.course.track, ControllerSettings(), race.params, half_width=4.0)
 
     obs, info = env.reset(seed=0)
     u = np.zeros(2)

@@ -12,6 +12,6 @@ from .._lazy import lazy
 
 _EXPORTS = {"FEATURE_SETS": "features", "PAPER_FEATURES": "features", "paper_features": "features",
             "ANY_TRACK_MODEL": "model", "PAPER_MODEL": "model", "ModelError": "model", "PaIMLModel": "model",
-            "WeightPredictor": "online", "model_for_track": "online"}
+            "WeightPredictor": "online", "model_for_track": "online", "PaimlSettings": "settings"}
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy(globals(), _EXPORTS)
