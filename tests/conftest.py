@@ -37,6 +37,21 @@ def real_track(name: str = "Oschersleben") -> Path:
     return path
 
 
+REAL_TRACK_FIXTURES = {"oschersleben"}
+"""Fixtures that read a real circuit: their tests are marked ``needs_track``."""
+SLOW_FIXTURES = {"small_states", "small_labels", "report", "swept", "one_lap", "crash"}
+"""Fixtures that race or label (seconds to tens of seconds): their tests are marked ``slow``."""
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        used = set(getattr(item, "fixturenames", ()))
+        if REAL_TRACK_FIXTURES & used:
+            item.add_marker(pytest.mark.needs_track)
+        if SLOW_FIXTURES & used:
+            item.add_marker(pytest.mark.slow)
+
+
 @pytest.fixture(scope="session")
 def oschersleben():
     import admpcc

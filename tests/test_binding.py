@@ -25,6 +25,7 @@ DATACLASS_DEFAULTS = {
 }
 
 
+@pytest.mark.slow
 def test_stubs_match_the_compiled_module():
     done = subprocess.run([sys.executable, "-m", "mypy.stubtest", "admpcc._sim"], capture_output=True, text=True)
     assert done.returncode == 0, done.stdout + done.stderr

@@ -137,6 +137,7 @@ def test_scenario_grip_keys():
     assert ten.laps == 10 and ten.zones == load_scenario("multi-surface").zones
 
 
+@pytest.mark.slow
 def test_a_race_with_the_map_logs_it_and_plots_it(tmp_path):
     from admpcc.plots import race_plots
     from admpcc.race import run_race

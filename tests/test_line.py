@@ -8,7 +8,8 @@ import pytest
 
 from admpcc._sim import Track
 from admpcc.model import ReferencePath, VehicleParams, eta_from_mu
-from admpcc.model.line import drivability, driving_line, speed_envelope, viability_envelope
+from admpcc.model.envelope import speed_envelope, viability_envelope
+from admpcc.model.line import drivability, driving_line
 from admpcc.mpcc import MPCC, MPCCConfig
 
 HARD = Path(__file__).resolve().parents[1] / "tracks" / "hard.csv"

@@ -15,6 +15,7 @@ from conftest import real_track
 from scipy.interpolate import CubicSpline
 
 from admpcc.model import ReferencePath, eta_from_mu
+from admpcc.model.envelope import braking_speed
 from admpcc.model.twin import build_model
 from admpcc.mpcc import MPCC, MPCCConfig
 from admpcc.mpcc.formulation import NW, NZ
@@ -143,7 +144,7 @@ def test_stage_rows_are_evaluate_and_sample_in_one_call(stadium):
 
 
 def test_braking_speed_profile(stadium):
-    v = stadium.braking_speed(a_lat=8.0, a_brake=3.0, v_cap=50.0)
+    v = braking_speed(stadium, a_lat=8.0, a_brake=3.0, v_cap=50.0)
     arc_mid = np.searchsorted(stadium.theta, 150 + 20 * np.pi)
     assert v[arc_mid] == pytest.approx(np.sqrt(8.0 * 40), rel=1e-6)
     before = np.searchsorted(stadium.theta, 100.0)
@@ -327,6 +328,8 @@ def _oschersleben():
     return real_track("Oschersleben")
 
 
+@pytest.mark.slow
+@pytest.mark.needs_track
 def test_completes_a_lap_of_oschersleben_quarter_scale():
     """The paper scenario (SPEC §6): x 0.25, half width 4 m, mu 1.2, vx0 = 10 m/s."""
     ref = ReferencePath.from_export(csv_export(_oschersleben()))

@@ -9,7 +9,7 @@ import pytest
 
 from admpcc.labels.store import LabelStore
 from admpcc.paiml import PAPER_FEATURES, ModelError, PaIMLModel, WeightPredictor
-from admpcc.paiml.train import train
+from admpcc.training.train import train
 
 
 @pytest.fixture(scope="module")
@@ -130,7 +130,7 @@ def _sim_track(x, y):
 def test_a_preview_model_round_trips_and_its_online_features_are_the_training_ones(small_labels, tmp_path):
     from admpcc.labels.store import LabelStore
     from admpcc.paiml.features import PREVIEW_FEATURES
-    from admpcc.paiml.train import _track_ref, load_rows
+    from admpcc.training.train import _track_ref, load_rows
 
     out = tmp_path / "preview"
     train([small_labels], out, trees=10, depth=3, include_invalid=True, feature_set="preview")

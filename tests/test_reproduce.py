@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from admpcc.paiml.train import train
+from admpcc.training.train import train
 from admpcc.reproduce import reproduce
-from admpcc.reproduce.plan import ZONE_MU, zone_layout
+from admpcc.layouts import ZONE_MU, zone_layout
 from admpcc.reproduce.tables import ROBUST_COLUMNS, TABLE_COLUMNS
 
 

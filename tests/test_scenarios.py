@@ -240,3 +240,65 @@ def test_metre_zone_running_past_the_line_is_cut():
         load_scenario("multi-surface"), zones=(SurfaceZone(800.0, 930.0, 0.7),)
     )
     assert scenario.zones_m(923.0) == ((800.0, 923.0, 0.7),)
+
+
+def _other(value, name):
+    """A valid value of a settings field other than its default ``value``."""
+    if isinstance(value, bool):
+        return not value
+    if isinstance(value, int):
+        return value + 1
+    if isinstance(value, float):
+        return value * 0.9
+    if isinstance(value, tuple):
+        return tuple(_other(v, name) for v in value)
+    if value is None:  # the optional limits and the tube
+        return 0.3
+    if isinstance(value, str):
+        return {"solver": "ipopt", "prior": "identified"}[name]
+    raise AssertionError(f"no other value for {name} = {value!r}")
+
+
+@pytest.mark.parametrize("kind", [MPCCConfig, MHEConfig])
+def test_a_file_sets_every_mpcc_and_mhe_field(tmp_path, kind):
+    from admpcc.model.line import LineSettings
+
+    table = "mpcc" if kind is MPCCConfig else "mhe"
+    default = kind()
+    for f in dataclasses.fields(kind):
+        value = getattr(default, f.name)
+        if f.name == "dt":
+            continue  # the scenario's dt, tested below
+        if isinstance(value, LineSettings):
+            text = f"[controller.{table}.{f.name}]\nspacing = 0.4\n"
+            want = dataclasses.replace(value, spacing=0.4)
+        else:
+            want = _other(value, f.name)
+            literal = {True: "true", False: "false"}.get(want, repr(list(want)) if isinstance(want, tuple) else
+                                                         repr(want) if not isinstance(want, str) else f'"{want}"')
+            text = f"[controller.{table}]\n{f.name} = {literal}\n"
+        s = load_scenario(write(tmp_path, f'track = "kart"\n{text}'))
+        assert getattr(getattr(s.controller, table), f.name) == want, f.name
+    assert load_scenario(write(tmp_path, 'track = "kart"\ndt = 0.04\n')).controller.mpcc.dt == 0.04
+
+
+@pytest.mark.parametrize("name", sorted(BUILTIN_SCENARIOS))
+def test_the_settings_tree_round_trips_through_a_dict_and_toml(name):
+    import tomllib
+
+    s = load_scenario(name)
+    assert Scenario.from_dict(s.to_dict()) == s
+    assert Scenario.from_dict(tomllib.loads(s.to_toml())) == s
+    changed = s.with_changes({"controller.mpcc.q": [2.0, 800.0, 300.0], "controller.grip.mode": "none",
+                              "laps": 3, "surface.zones": [{"start_m": 10.0, "end_m": 20.0, "mu": 0.6}]})
+    assert Scenario.from_dict(changed.to_dict()) == changed
+    assert changed.controller.mpcc.q == (2.0, 800.0, 300.0) and changed.laps == 3
+    assert changed.zones == (SurfaceZone(10.0, 20.0, 0.6),)
+
+
+def test_a_change_is_checked_as_a_file_is():
+    s = load_scenario("quick")
+    with pytest.raises(ScenarioError, match="controller.mpcc.T_h: must be a positive integer"):
+        s.with_changes({"controller.mpcc.T_h": 0})
+    with pytest.raises(ScenarioError, match="unknown key controller.mpcc.horizon"):
+        s.with_changes({"controller.mpcc.horizon": 20})

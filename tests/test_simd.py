@@ -70,6 +70,7 @@ def default_path():
     return json.loads(done.stdout)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("simd", ["avx512", "avx2", "scalar"])
 def test_every_path_gives_the_default_paths_results(default_path, simd):
     if simd not in _sim.simd_paths():

@@ -113,7 +113,7 @@ def test_all_plans_every_listed_track_without_racing(monkeypatch, tmp_path):
 
 
 def test_seeded_zone_layouts_and_grip_reach_each_race():
-    from admpcc.reproduce.plan import ZONE_COUNT, ZONE_MU
+    from admpcc.layouts import ZONE_COUNT, ZONE_MU
 
     plan = plan_sweep("kart", "a-mpcc", "multi-surface", ("fatrop", "ipopt"), 1.0, 3, zones_seed=7, grip="map")
     assert plan[0].zones == plan[1].zones  # per track, not per solver

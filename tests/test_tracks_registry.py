@@ -25,14 +25,18 @@ from admpcc import tracks
 
 REPO = Path(__file__).resolve().parents[1]
 OSCHERSLEBEN = find_real_track("Oschersleben")  # before any test points the cache elsewhere
-needs_shared = pytest.mark.skipif(
-    OSCHERSLEBEN is None,
-    reason="real circuit Oschersleben not found: `admpcc tracks fetch Oschersleben` enables this test",
-)
-needs_folder = pytest.mark.skipif(
-    not (SHARED / "Zandvoort.csv").is_file(),
-    reason=f"the TUM FTM folder is not at {SHARED} (set ADMPCC_SHARED_TRACKS)",
-)
+def needs_shared(test):
+    return pytest.mark.needs_track(pytest.mark.skipif(
+        OSCHERSLEBEN is None,
+        reason="real circuit Oschersleben not found: `admpcc tracks fetch Oschersleben` enables this test",
+    )(test))
+
+
+def needs_folder(test):
+    return pytest.mark.needs_track(pytest.mark.skipif(
+        not (SHARED / "Zandvoort.csv").is_file(),
+        reason=f"the TUM FTM folder is not at {SHARED} (set ADMPCC_SHARED_TRACKS)",
+    )(test))
 
 
 @pytest.fixture(autouse=True)

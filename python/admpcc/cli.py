@@ -51,7 +51,7 @@ def _cmd_tracks(args) -> int:
 
 
 def _show_track(args, tracks) -> int:
-    from . import Track
+    from ._sim import Track
     from .scenarios import load_scenario
 
     path = tracks.resolve_track(args.name)
@@ -68,7 +68,7 @@ def _show_track(args, tracks) -> int:
 
 
 def _check_tracks(args, tracks) -> int:
-    from . import Track
+    from ._sim import Track
     from .model import ReferencePath, VehicleParams
     from .model.line import drivability
 
@@ -199,9 +199,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .bench import NAMES as BENCHMARKS
     from .labels.cli import add_parser as add_labels
-    from .paiml.cli import add_parser as add_paiml
     from .reproduce.cli import add_parser as add_reproduce
     from .sweep.cli import add_parser as add_sweep
+    from .training.cli import add_parser as add_paiml
 
     add_labels(sub)
     add_paiml(sub)

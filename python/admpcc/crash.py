@@ -10,10 +10,10 @@ last :data:`WINDOW_S` seconds before it and at the centre line from where the ca
   spline), or that it was a straight (no radius under :data:`STRAIGHT_RADIUS_M`);
 * the speed ``vx`` at the corner's entry (the first point before its apex where the curvature
   reaches half the apex's), or at the crash if the car never got there, against the braking
-  envelope the MPCC's terminal rows use at the same point: ``ReferencePath.braking_speed`` with
-  ``profile_factor`` of the believed peak friction of the weaker axle and of full braking
-  (``min(Dr, Df) g`` and ``Ca accel_max``, the controller's ``eta`` at that step), and, where the
-  road's peak friction differs from the believed one, the envelope under the road's;
+  viability envelope the MPCC's speed rows use at the same point
+  (:class:`admpcc.model.envelope.Envelope` of the MPCC's configuration, under the controller's
+  ``eta`` at that step), and, where the road's peak friction differs from the believed one, the
+  envelope under the road's;
 * a corner tighter than the car's turning radius at full lock (``L / tan(delta_max)``);
 * each axle's slip angle against its peak ``tan(pi / (2 C)) / B`` under the road's true ``eta``
   (SPEC §1 convention), with the time it spent past it in the window; full steering lock; failed
@@ -32,7 +32,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .defaults import DT
+from .model import ETA_NAMES, STATE_NAMES, ReferencePath, VehicleParams
+from .model.envelope import Envelope
+from .model.line import driving_line
 from .model.vehicle import peak_slip, slip_angles
+from .mpcc.settings import MPCCConfig
 
 WINDOW_S = 2.0
 """Seconds before the crash that are searched for the corner, the slip and the solver failures."""
@@ -88,7 +92,6 @@ def steps_from_rows(rows: list[dict], dt: float = DT) -> CrashSteps:
 
 def steps_from_log(log) -> CrashSteps:
     """The steps of a decoded race log (:func:`admpcc.runlog.read_log`)."""
-    from .model import ETA_NAMES, STATE_NAMES
 
     s = log.steps
     n = log.n_steps
@@ -207,29 +210,15 @@ def _peak_slip(eta: np.ndarray, axle: str) -> np.ndarray:
 class _Centreline:
     """The track's signed curvature, and the MPCC's viability envelope on its export grid."""
 
-    def __init__(self, track, half_width: float | None, config):
-        from .model import ReferencePath
-        from .model.line import driving_line
-
+    def __init__(self, track, half_width: float | None, config, params):
         self.ref = ReferencePath.from_export(track.export(), half_width=half_width)
         self.kappa = self.ref.dx * self.ref.ddy - self.ref.dy * self.ref.ddx  # > 0: left-hand
         self.length = self.ref.length
-        self.config = config
-        self.line = driving_line(self.ref, config.line_settings) if config.line else None
+        line = driving_line(self.ref, config.line_settings) if config.line else None
+        self.envelope = Envelope(self.ref, line, params, config).at
 
     def curvature(self, theta: np.ndarray) -> np.ndarray:
         return self.ref.sample(self.kappa, theta)
-
-    def envelope(self, theta: float, eta: np.ndarray, params) -> float | None:
-        from .model.line import viability_envelope
-
-        mu, ca = float(min(eta[0], eta[3])), float(eta[6])
-        if not (math.isfinite(mu) and math.isfinite(ca) and mu > 0 and ca > 0):
-            return None
-        c, lim = self.config, self.config.limits(params)
-        v = viability_envelope(self.ref, self.line, mu, ca, params, lim["ddelta_max"],
-                               lim["accel_max"], c.profile_factor, c.v_max)
-        return float(self.ref.sample(v, theta))
 
 
 def _corner(line: _Centreline, steps: CrashSteps, i0: int, ic: int, lap_shift: float) -> tuple[dict, int]:
@@ -278,8 +267,6 @@ def analyse_crash(steps: CrashSteps, track, params=None, half_width: float | Non
     own widths). The envelope is that of the MPCC of ``config``
     (:class:`admpcc.mpcc.MPCCConfig`, default: its defaults); ``params`` default to
     :class:`admpcc.VehicleParams`."""
-    from .model import VehicleParams
-    from .mpcc.settings import MPCCConfig
 
     if steps.states.shape[0] != steps.crashed.shape[0]:
         raise ValueError(f"steps disagree in length: {steps.states.shape[0]} states, "
@@ -287,7 +274,7 @@ def analyse_crash(steps: CrashSteps, track, params=None, half_width: float | Non
     if not steps.crashed.any():
         return None
     params = params or VehicleParams()
-    line = _Centreline(track, half_width, config or MPCCConfig())
+    line = _Centreline(track, half_width, config or MPCCConfig(), params)
     ic = int(np.argmax(steps.crashed))
     i0 = max(0, ic - round(WINDOW_S / steps.dt))
     lap_shift = float(steps.theta[i0] - steps.progress[i0])  # lap theta = progress + lap_shift (mod length)
@@ -295,7 +282,7 @@ def analyse_crash(steps: CrashSteps, track, params=None, half_width: float | Non
 
     theta_entry = float(np.mod(steps.progress[i_entry] + lap_shift, line.length))
     eta_b = steps.eta_used[i_entry]
-    envelope = line.envelope(theta_entry, eta_b, params)
+    envelope = line.envelope(theta_entry, eta_b)
     mu_b = float(min(eta_b[0], eta_b[3]))
     mu_road = envelope_road = None
     if steps.eta_true is not None and np.isfinite(steps.eta_true[i_entry]).all():
@@ -303,7 +290,7 @@ def analyse_crash(steps: CrashSteps, track, params=None, half_width: float | Non
         if not abs(min(eta_r[0], eta_r[3]) - mu_b) <= MU_MISMATCH * abs(mu_b):
             mu_road = float(min(eta_r[0], eta_r[3]))
             if corner["corner_radius_m"] is not None:
-                envelope_road = line.envelope(theta_entry, eta_r, params)
+                envelope_road = line.envelope(theta_entry, eta_r)
     p_crash = float(steps.progress[ic])
     return CrashAnalysis(
         progress_m=p_crash, theta_m=float(np.mod(p_crash + lap_shift, line.length)),

@@ -45,6 +45,9 @@ H = 100
 ITERS = 10
 """Rollouts of Algorithm 1 per label (SPEC §7)."""
 
+TREES, DEPTH, LEARNING_RATE = 100, 6, 0.3
+"""PaIML's boosters (SPEC §7): the paper's 100 trees of depth 6; XGBoost's default learning rate."""
+
 W_CONTOUR, W_LAG, W_PROGRESS = 0.01, 1.0, 400.0
 """The performance cost's stage cost ``l_i = 0.01 e_c^2 + e_l^2 - 400 v`` (SPEC §5)."""
 
@@ -53,6 +56,11 @@ MHE_SINGLE = {"T": 10, "c": 0.8, "sigma": 1.0}
 
 MHE_MULTI = {"T": 5, "c": 0.6, "sigma": 0.2}
 """MHE settings on several surfaces (SPEC §4)."""
+
+RACE_TIMEOUT_S = 300.0
+"""Default wall-clock limit per lap of a race run in its own process (s, :mod:`admpcc.runs`):
+several times what a lap of the paper track takes with IPOPT on a 2-core machine; raise it for
+long circuits or slow machines."""
 
 SOLVERS = ("ipopt", "fatrop")
 """The MPCC's NLP solvers: IPOPT with MUMPS (the reference) and FATROP (the fast path)."""

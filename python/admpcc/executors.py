@@ -66,6 +66,7 @@ class DaskExecutor:
 
     def __init__(self, workers: int | None = None, scheduler: str | None = None, slurm=None,
                  connect_timeout: float = 10.0):
+        # Dask only where a Dask executor is made: the serial one runs without loading it.
         from distributed import Client, LocalCluster
 
         self._cluster = None

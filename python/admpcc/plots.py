@@ -11,7 +11,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from matplotlib import colormaps
+from matplotlib.collections import LineCollection, PolyCollection
+from matplotlib.figure import Figure
+from matplotlib.patches import Patch
 
+from .grip import GripMap
 from .runlog import RaceLog, TrackGeometry, mu_colour
 
 #: Pacejka parameters of the paper's parameter figures: (column of eta, panel title).
@@ -32,7 +37,6 @@ def race_plots(log: RaceLog, out_dir) -> list[Path]:
 
 def _figure(width: float, height: float):
     # A bare Figure: no global backend switch, no GUI, safe under tests and in threads.
-    from matplotlib.figure import Figure
 
     return Figure(figsize=(width, height), dpi=110, layout="constrained")
 
@@ -76,8 +80,6 @@ def _pastel(mu: float, strength: float = 0.45) -> tuple[float, float, float]:
 
 def draw_track(ax, geom: TrackGeometry) -> None:
     """Tarmac shaded by ``mu``, both edges, the dashed centre line and the start line."""
-    from matplotlib.collections import PolyCollection
-    from matplotlib.patches import Patch
 
     left, right, centre = geom.left, geom.right, geom.centre
     steps = np.linalg.norm(np.roll(centre, -1, axis=0) - centre, axis=1)
@@ -120,7 +122,6 @@ def _mark_crash(ax, log: RaceLog, colour="red", label=True) -> None:
 
 def trajectory_png(log: RaceLog, path) -> Path:
     """The driven line on the track, coloured by ``vx``; the crash point marked."""
-    from matplotlib.collections import LineCollection
 
     fig = _figure(8, 7.5)
     ax = fig.add_subplot()
@@ -286,7 +287,6 @@ def grip_png(log: RaceLog, path) -> Path:
     """The friction map over the lap (:mod:`admpcc.grip`) at the end of each logged lap: its
     cells' means (dots) and the cautious value the controller plans with (line), against the
     true surface (grey)."""
-    from .grip import GripMap
 
     fig = _figure(9, 4)
     ax = fig.add_subplot()
@@ -311,6 +311,5 @@ def grip_png(log: RaceLog, path) -> Path:
 
 def matplotlib_colour(k: int, n: int):
     """Colour ``k`` of ``n`` from light to dark blue: the later the map, the darker."""
-    from matplotlib import colormaps
 
     return colormaps["Blues"](0.35 + 0.65 * (k + 1) / max(n, 1))

@@ -17,11 +17,14 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from ._sim import Sim, SurfaceMap, Track
 from .controllers import Action, Observation, make_controller
 from .crash import explain_crash, steps_from_rows
 from .model import VehicleParams, effective_peak_friction
+from .plots import race_plots
+from .runlog import RaceLogWriter, read_log
 from .scenarios import Scenario, load_with
 from .tracks import resolve_track
 
@@ -134,8 +137,6 @@ def run_race(scenario: Scenario, controller_name: str = "mpcc", *, progress: boo
 
 
 def _open_log(path, scenario: Scenario, controller_name: str, track, surface, params):
-    from .runlog import RaceLogWriter
-
     meta = {"controller": controller_name, "scenario": scenario.name, "track": scenario.track,
             "scale": scenario.scale, "laps": scenario.laps, "dt": scenario.dt,
             "solver": scenario.controller.mpcc.solver, "track_length_m": track.length}
@@ -174,8 +175,6 @@ def _drive(scenario: Scenario, controller, sim: Sim, rec: RaceRecorder, desc: st
 
 
 def _progress_bar(total: float, desc: str, enabled: bool):
-    from tqdm import tqdm
-
     return tqdm(total=total, desc=desc, unit="m", disable=not enabled, file=sys.stderr, mininterval=0.5,
                 bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} m [{elapsed}<{remaining}]")
 
@@ -221,8 +220,6 @@ def main(args) -> int:
         return 2
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(format_summary(summary))
-    from .plots import race_plots
-    from .runlog import read_log
 
     pngs = race_plots(read_log(out / "run.mcap"), out)
     print(f"wrote {out / 'summary.json'}, {out / 'run.mcap'} and {len(pngs)} plots ({', '.join(p.name for p in pngs)})")

@@ -9,6 +9,7 @@ parameters. The paper shows its ninth lap of ten; ``lap`` selects one lap the sa
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import json
 import re
@@ -17,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .plots import eta_png, speed_png, trajectories_png
 from .runlog import RaceLog, read_log
 
 
@@ -55,6 +57,26 @@ def load_runs(folders) -> list[Run]:
 
 def _fmt(v, digits: int) -> str:
     return "-" if v is None else f"{v:.{digits}f}"
+
+
+def write_csv(rows: list[dict], columns, path) -> Path:
+    """``rows`` as a CSV file of ``columns`` (an empty cell for a missing or None value)."""
+    path = Path(path)
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(columns))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: "" if r.get(k) is None else r[k] for k in columns})
+    return path
+
+
+def cell(v, digits: int = 2) -> str:
+    """A table cell: ``-`` for missing, yes/no, floats to ``digits`` places."""
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    return f"{v:.{digits}f}" if isinstance(v, float) else str(v)
 
 
 #: Table rows: (heading, value of a summary, digits, which is best: min, max or None).
@@ -100,7 +122,6 @@ def _slug(text: str) -> str:
 
 def write_report(folders, out, lap: int | None = None) -> Path:
     """Writes ``out/report.md`` and its figures; returns the markdown's path."""
-    from .plots import eta_png, speed_png, trajectories_png
 
     runs = load_runs(folders)
     out = Path(out)

@@ -24,9 +24,14 @@ import subprocess
 import sys
 from pathlib import Path
 
-RACE_TIMEOUT_S = 300.0
-"""Default wall-clock limit per lap of a race (s): several times what a lap of the paper track
-takes with IPOPT on a 2-core machine; raise it for long circuits or slow machines."""
+from tqdm import tqdm
+
+from .defaults import RACE_TIMEOUT_S
+from .executors import TaskError, make_executor
+from .plots import race_plots
+from .race import run_race
+from .runlog import read_log
+from .scenarios import OVERRIDES, load_with
 
 
 class RaceTimeout(RuntimeError):
@@ -36,7 +41,6 @@ class RaceTimeout(RuntimeError):
 def scenario_of(spec: dict):
     """The :class:`admpcc.scenarios.Scenario` of a spec (the module docstring's keys applied as
     ``admpcc race`` applies its options)."""
-    from .scenarios import OVERRIDES, load_with
 
     return load_with(spec["scenario"], **{k: spec.get(k) for k in OVERRIDES})
 
@@ -65,16 +69,12 @@ def run_spec(spec: dict, out_root: str, timeout_per_lap_s: float | None = None) 
 
 
 def _race(spec: dict, folder: Path) -> dict:
-    from .race import run_race
-
     done = folder / "summary.json"
     folder.mkdir(parents=True, exist_ok=True)
     log = folder / "run.mcap" if spec.get("log", True) else None
     summary, *_ = run_race(scenario_of(spec), spec["controller"], progress=False, log_path=log)
     summary = {**summary, "solver": spec["solver"], "spec": spec}
     if log is not None and spec.get("plots"):
-        from .plots import race_plots
-        from .runlog import read_log
 
         race_plots(read_log(log), folder)
     part = folder / ".summary.json.part"
@@ -89,9 +89,7 @@ def run_all(specs: list[dict], out, executor: str = "dask", workers: int | None 
     """Every race of ``specs``, as many at a time as the executor has workers; their summaries by
     key (a race that raised or was stopped at its time limit: ``{"error": why}``). ``None`` or 0
     for ``timeout_per_lap_s``: no limit, each race in the worker's own process."""
-    from tqdm import tqdm
 
-    from .executors import TaskError, make_executor
 
     runner = make_executor(executor, workers, scheduler, slurm)
     results: dict = {}

@@ -155,6 +155,11 @@ class Scenario:
                 "surface": {"mu": self.mu, "zones": [z.to_dict() for z in self.zones]},
                 "controller": check.to_dict(self.controller)}
 
+    @classmethod
+    def from_dict(cls, doc: dict, source: str = "a scenario dict") -> Scenario:
+        """The scenario :meth:`to_dict` wrote (:func:`parse_scenario` of it)."""
+        return parse_scenario(doc, doc.get("name", "scenario"), source)
+
     def to_toml(self) -> str:
         """:meth:`to_dict` as a scenario file (:func:`admpcc.settings.toml_text`)."""
         return check.toml_text(self.to_dict())

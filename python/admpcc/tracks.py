@@ -291,7 +291,8 @@ def plot_track(
     coloured by ``mu``, the rest by ``default_mu`` (grey if None).  The arc length is the
     polygon's, which the simulator's spline matches to well under a metre: plenty for a picture.
     """
-    # Figure without pyplot: no global backend switch, no GUI, safe in threads and under tests.
+    # Figure without pyplot: no global backend switch, no GUI, safe in threads and under tests;
+    # imported here, since every command resolves tracks and only this one draws.
     from matplotlib.cm import ScalarMappable
     from matplotlib.collections import PolyCollection
     from matplotlib.colors import Normalize

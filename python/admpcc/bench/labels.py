@@ -16,11 +16,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from ..labels import collect, generate
+from ..labels.store import LabelStore
+
 
 def run(n: int = 8, workers: int = 2) -> dict:
-    from ..labels import collect, generate
-    from ..labels.store import LabelStore
-
     with tempfile.TemporaryDirectory() as tmp:
         states = Path(tmp) / "states"
         collect(states, "single-surface", mus=(0.8, 1.2), every=max(1, 2400 // n), progress=False)

@@ -16,9 +16,11 @@ from dataclasses import replace
 
 import numpy as np
 
+from .._sim import Sim, Track
 from ..model import ReferencePath, eta_from_mu
 from ..model.twin import build_model
 from ..mpcc import MPCC, MPCCConfig
+from ..tracks import resolve_track
 
 
 def _closed_loop(mpcc, ref, plant, project, laps, vx0, eta, max_steps):
@@ -93,8 +95,6 @@ def run(track_export: dict | None = None, laps: int = 1, plant=None, project=Non
 
 def _paper_track(eta):
     """Export, Rust plant and Rust projection of Oschersleben x 0.25."""
-    from .. import Sim, Track
-    from ..tracks import resolve_track
 
     track = Track.from_csv(resolve_track("Oschersleben"), scale=0.25)
     sim = Sim(track)

@@ -13,11 +13,11 @@ import time
 
 import numpy as np
 
+from ..defaults import ETA_GT
+from ..paiml import PaIMLModel, WeightPredictor
+
 
 def run(model=None, n: int = 3000, seed: int = 0) -> dict:
-    from ..defaults import ETA_GT
-    from ..paiml import PaIMLModel, WeightPredictor
-
     m = PaIMLModel.load(model)
     rng = np.random.default_rng(seed)
     feats = rng.uniform(m.lo, m.hi, size=(n, m.lo.size))

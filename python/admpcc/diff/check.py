@@ -7,10 +7,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .._sim import Sim, SurfaceMap, Track
 from ..defaults import Q0
 from ..defaults import H as H_DEFAULT
-from ..model import eta_from_mu
+from ..model import ReferencePath, eta_from_mu
+from ..mpcc import MPCC, MPCCConfig
 from ..smoothed import NewtonFailure, SingularKKT
+from ..tracks import TrackNotFoundError, resolve_track
 from .rollout import DiffMPCC
 
 PAPER_TRACK = "Oschersleben"  # x 0.25, half width 4 m (SPEC §6)
@@ -35,10 +38,6 @@ def paper_setup(track_path=None, mpcc_config=None):
     """``(track, DiffMPCC)`` on Oschersleben x 0.25 with a 4 m half width (SPEC §6). The CSV is
     ``track_path``, else found by :func:`admpcc.tracks.resolve_track` (``ADMPCC_TRACK_PATH``),
     else in the ``shared/tracks`` folder beside a source checkout."""
-    from .. import Track
-    from ..model import ReferencePath
-    from ..mpcc import MPCC, MPCCConfig
-    from ..tracks import TrackNotFoundError, resolve_track
 
     if track_path is None:
         try:
@@ -55,7 +54,6 @@ def paper_setup(track_path=None, mpcc_config=None):
 def lap_states(diff: DiffMPCC, mu: float, n: int, steps: int = 1200, vx0: float = 10.0):
     """``n`` states ``(x, theta)`` evenly spread over ``steps`` periods (a lap is about 1300) of
     the plain MPCC with ``eta(mu)`` driving the Rust plant on ``eta(mu)`` from ``theta = 0``."""
-    from .. import Sim, SurfaceMap
 
     eta, track = eta_from_mu(mu), diff.track
     sim = Sim(track, SurfaceMap(mu), x0=track.start_state(0.0, vx0), theta0=0.0, half_width=4.0)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._sim import SurfaceMap
+from ..layouts import zone_layout
 from .settings import RaceSettings
 
 __all__ = ["draw_zones", "episode_start"]
@@ -38,14 +39,8 @@ def episode_start(rng: np.random.Generator | None, settings: RaceSettings, lengt
 
 def draw_zones(rng: np.random.Generator, settings: RaceSettings, length: float, default_mu: float) -> SurfaceMap:
     """Between 0 and ``settings.random_zones`` slippery zones (their number uniform) on a
-    surface of ``default_mu``: the lap is cut into as many equal sectors and each holds one zone
-    of a uniform length in ``zone_length`` (at most its sector) at a uniform place in it, with a
-    uniform peak friction in ``zone_mu``. Sectors keep the zones apart and inside the lap."""
-    n = int(rng.integers(0, settings.random_zones + 1))
-    zones = []
-    for k in range(n):
-        lo, hi = length * k / n, min(length, length * (k + 1) / n)
-        size = min(rng.uniform(*settings.zone_length), hi - lo)
-        start = lo + rng.uniform(0.0, hi - lo - size)
-        zones.append((start, min(start + size, hi), rng.uniform(*settings.zone_mu)))
-    return SurfaceMap(default_mu, zones)
+    surface of ``default_mu``: :func:`admpcc.layouts.zone_layout` with lengths uniform in
+    ``zone_length`` and peak frictions uniform in ``zone_mu``, apart and inside the lap."""
+    zones = zone_layout(length, rng, (0, settings.random_zones), settings.zone_length, settings.zone_mu,
+                        gap_m=0.0, rounded=False)
+    return SurfaceMap(default_mu, list(zones))

@@ -27,6 +27,7 @@ class Renderer:
         self._course, self._key = None, None
 
     def _setup(self, course: Course, surface: SurfaceMap, n: int) -> None:
+        # Matplotlib only for an environment that renders.
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 

@@ -14,7 +14,8 @@ import os
 from dataclasses import dataclass, fields
 
 from .._sim import SurfaceMap, Track
-from ..defaults import DT, MU_GT
+from ..scenarios import Scenario, load_scenario
+from ..tracks import resolve_track
 
 __all__ = ["OPTION_KEYS", "RaceSettings", "build_settings", "parse_options"]
 
@@ -26,16 +27,21 @@ OPTION_KEYS = ("track", "surface", "theta0", "vx0")
 class RaceSettings:
     """One racing task: the circuit, its surface, the start, the episode's end and its reward.
 
-    * ``track`` (default ``"kart"``, the project's own 915 m circuit shipped in the package): a
-      name resolved by :func:`admpcc.resolve_track`, a CSV path, or an :class:`admpcc.Track`.
-    * ``scale`` (default 1.0): multiplies positions and widths of a track given by name or path.
-    * ``half_width`` (default None: the CSV's widths): the car crashes when its lateral offset
-      from the centre line exceeds this many metres.
-    * ``surface`` (default ``admpcc.defaults.MU_GT`` = 1.2): the peak friction everywhere, or an
-      :class:`admpcc.SurfaceMap` with slippery zones.
-    * ``theta0`` (default 0.0 m) and ``vx0`` (default 8.0 m/s): the start, on the centre line at
-      progress ``theta0`` and heading along it.
-    * ``laps`` (default 1): the episode terminates when the car has driven this many laps.
+    The race itself is a scenario's (:mod:`admpcc.scenarios`): ``track``, ``scale``,
+    ``half_width``, ``surface``, ``vx0``, ``laps`` and ``dt`` left at None are taken from it.
+
+    * ``scenario`` (default ``"quick"``: one lap of the project's own 915 m ``kart`` circuit at mu
+      1.2 from 8 m/s): a built-in scenario's name, a TOML path, or an :class:`admpcc.Scenario`.
+    * ``track``: a name resolved by :func:`admpcc.resolve_track`, a CSV path, or an
+      :class:`admpcc.Track`.
+    * ``scale``: multiplies positions and widths of a track given by name or path.
+    * ``half_width`` (None: the scenario's on its own track, else the CSV's widths): the car
+      crashes when its lateral offset from the centre line exceeds this many metres.
+    * ``surface``: the peak friction everywhere, or an :class:`admpcc.SurfaceMap` with slippery
+      zones (None: the scenario's ``mu``, and its zones on its own track).
+    * ``theta0`` (default 0.0 m) and ``vx0``: the start, on the centre line at progress ``theta0``
+      and heading along it.
+    * ``laps``: the episode terminates when the car has driven this many laps.
     * ``time_limit`` (default 120.0 s of simulated time): the episode is truncated after it.
     * ``crash_penalty`` (default 100.0, in metres of progress): subtracted from the reward of
       the step in which the car leaves the track; the reward is otherwise the progress along the
@@ -47,21 +53,22 @@ class RaceSettings:
     * ``vx0_range`` (default ``(5.0, 12.0)`` m/s): the range of a random start speed.
     * ``random_zones`` (default 0: off): every reset whose options give no ``surface`` replaces
       the zones of the surface by up to this many random slippery zones (their number uniform
-      in ``0 .. random_zones``; one zone in each of as many equal sectors of the lap).
+      in ``0 .. random_zones``, placed by :func:`admpcc.layouts.zone_layout`).
     * ``zone_length`` (default ``(20.0, 100.0)`` m) and ``zone_mu`` (default ``(0.5, 1.1)``):
       the uniform ranges of a random zone's length and peak friction.
-    * ``dt`` (default ``admpcc.defaults.DT`` = 0.05 s): the control period, one env step.
+    * ``dt``: the control period, one env step.
     * ``substeps`` (default 10): RK4 sub-steps of the plant per period (SPEC §1: 10 x 5 ms).
     * ``render_size`` (default ``(640, 480)``): width and height in pixels of a rendered frame.
     """
 
-    track: str | os.PathLike | Track = "kart"
-    scale: float = 1.0
+    scenario: str | os.PathLike | Scenario = "quick"
+    track: str | os.PathLike | Track | None = None
+    scale: float | None = None
     half_width: float | None = None
-    surface: float | SurfaceMap = MU_GT
+    surface: float | SurfaceMap | None = None
     theta0: float = 0.0
-    vx0: float = 8.0
-    laps: int = 1
+    vx0: float | None = None
+    laps: int | None = None
     time_limit: float = 120.0
     crash_penalty: float = 100.0
     preview: tuple[float, ...] = (0.0, 5.0, 10.0, 20.0, 40.0)
@@ -70,11 +77,12 @@ class RaceSettings:
     random_zones: int = 0
     zone_length: tuple[float, float] = (20.0, 100.0)
     zone_mu: tuple[float, float] = (0.5, 1.1)
-    dt: float = DT
+    dt: float | None = None
     substeps: int = 10
     render_size: tuple[int, int] = (640, 480)
 
     def __post_init__(self) -> None:
+        self._from_scenario()
         check_track(self.track, "RaceSettings.track")
         check_surface(self.surface, "RaceSettings.surface")
         _positive("scale", self.scale)
@@ -100,6 +108,29 @@ class RaceSettings:
         for name, value in zip(("width", "height"), size):
             _count(f"render_size {name}", value, 16)
         object.__setattr__(self, "render_size", size)
+
+    def _from_scenario(self) -> None:
+        """The scenario's values of the race fields left at None."""
+        scenario = self.scenario
+        if not isinstance(scenario, Scenario):
+            if not isinstance(scenario, (str, os.PathLike)):
+                raise TypeError(f"RaceSettings.scenario must be a scenario name, a TOML path or an admpcc.Scenario, "
+                                f"got {type(scenario).__name__}")
+            scenario = load_scenario(scenario)
+            object.__setattr__(self, "scenario", scenario)
+        given = {"track": self.track, "scale": self.scale, "vx0": self.vx0, "laps": self.laps, "dt": self.dt}
+        for name, value in given.items():
+            if value is None:
+                object.__setattr__(self, name, getattr(scenario, name))
+        own_track = self.track == scenario.track and self.scale == scenario.scale
+        if self.half_width is None and own_track:
+            object.__setattr__(self, "half_width", scenario.half_width)
+        if self.surface is None:
+            surface = scenario.mu
+            if scenario.zones and own_track:  # metres of the scenario's lap, known once its track is
+                length = Track.from_csv(str(resolve_track(scenario.track)), scale=scenario.scale).length
+                surface = SurfaceMap(scenario.mu, list(scenario.zones_m(length)))
+            object.__setattr__(self, "surface", surface)
 
     @property
     def max_steps(self) -> int:

@@ -17,9 +17,12 @@ import sys
 import time
 from pathlib import Path
 
+from tqdm import tqdm
+
 from ..executors import ExecutorError, TaskError, make_executor
 from ..provenance import code_version, machine, now
 from ..tracks import read_track_csv, resolve_track
+from .schema import complete_row
 from .settings import LabelError, LabelSettings, problem_spec, settings_hash
 from .states import read_states, states_scenario
 from .store import LabelStore
@@ -116,8 +119,6 @@ def generate(states_dir, out, *, settings: LabelSettings = LabelSettings(), stri
 
 
 def _run(runner, store, todo, problem, settings, digest, part_rows, part_seconds, progress, total, done, record):
-    from tqdm import tqdm
-
     items = [(s["id"], s) for s in todo]
     buffer, written, failures, last = [], 0, 0, time.monotonic()
     bar = tqdm(total=total, initial=done, desc="labels", unit="label", disable=not progress, file=sys.stderr,
@@ -142,8 +143,6 @@ def _run(runner, store, todo, problem, settings, digest, part_rows, part_seconds
 
 
 def _failed_row(state: dict, why: str, digest: str) -> dict:
-    from .schema import complete_row
-
     return complete_row({"id": state["id"], "mu": state["mu"], "theta": state["theta"],
                          "status": "failed", "reason": why[:300], "settings_hash": digest, "valid": False})
 

@@ -8,6 +8,7 @@ manifest says where it crashed. Written as ``DIR/states.parquet`` and ``DIR/mani
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from ..model import ETA_NAMES, STATE_NAMES, eta_from_mu
 from ..provenance import code_version, machine, now, stable_hash, write_json
 from ..race import run_race
 from ..scenarios import Scenario, load_with, parse_scenario
+from .settings import LabelError
 
 PAPER_MUS = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2)
 """Default frictions: 0.5 to 1.2 in steps of 0.1."""
@@ -102,9 +104,7 @@ def states_scenario(manifest: dict) -> Scenario:
 
 def read_states(states_dir) -> tuple[dict, "pa.Table"]:
     """The manifest and the table of a states folder; :class:`LabelError` naming what is wrong."""
-    import json
 
-    from .settings import LabelError
 
     folder = Path(states_dir)
     manifest_path, states_path = folder / MANIFEST_FILE, folder / STATES_FILE

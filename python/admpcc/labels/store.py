@@ -17,6 +17,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from ..provenance import write_json
 from .schema import LABEL_SCHEMA
 from .settings import LabelError
 
@@ -44,8 +45,6 @@ class LabelStore:
             raise LabelError(f"{path}: not valid JSON ({e})") from None
 
     def write_manifest(self, manifest: dict) -> None:
-        from ..provenance import write_json
-
         self.path.mkdir(parents=True, exist_ok=True)
         write_json(self.path / MANIFEST, manifest)
 

@@ -6,23 +6,27 @@
   on its own (``from admpcc.model.twin import build_model``) so that ``import admpcc`` does
   not load CasADi.
 * :mod:`.reference`: the MPCC's centre line on a uniform arc-length grid.
-* :mod:`.line`: the driving line through the corridor the MPCC linearises on, and the viability
-  envelope along it (imported on its own: it needs CasADi and SciPy).
+* :mod:`.line`: the driving line through the corridor the MPCC linearises on (its optimisation
+  loads CasADi and SciPy when a line is computed).
+* :mod:`.envelope`: the viability envelope, the highest speed from which every later corner can
+  be taken.
 """
 
 from ..defaults import ETA_GT
 from .reference import ReferencePath
 from .vehicle import (
-                      ETA_NAMES,
-                      INPUT_NAMES,
-                      NETA,
-                      NU,
-                      NX,
-                      STATE_NAMES,
-                      VehicleParams,
-                      effective_peak_friction,
-                      eta_from_mu,
-                      tyre_friction,
+    ETA_NAMES,
+    INPUT_NAMES,
+    NETA,
+    NU,
+    NX,
+    STATE_NAMES,
+    VehicleParams,
+    effective_peak_friction,
+    eta_from_mu,
+    peak_slip,
+    slip_angles,
+    tyre_friction,
 )
 
 __all__ = [

@@ -1,4 +1,4 @@
-"""A driveable line through the corridor, and the speed envelope along it.
+"""A driveable line through the corridor.
 
 The centre line is not a path the car can always follow: at x 0.25 real circuits have hairpins of
 1.4-4 m centre-line radius, tighter than the car's turning circle (``L / tan(delta_max)``, 5.4 m),
@@ -17,23 +17,21 @@ centre of curvature on the inside, where the offset points would bunch and fold)
 line (``offset_weight``) where curvature does not demand otherwise. The line is the periodic
 cubic spline through the optimised points, parametrised by the centre line's ``theta``.
 
-:func:`speed_envelope` is the highest speed at each point of a line from which every later corner
-can be taken: the corner speed ``min(sqrt(a_lat / |kappa|), kappa_rate / |kappa'|)`` (lateral grip;
-the steering rate, which changes the path's curvature at most at ``kappa_rate = ddelta_max / L``
-per second), propagated backwards at the deceleration ``a_brake`` over two laps, so that the
-wrap-around is included. The MPCC's viability rows and the crash explanation both use it.
+The speed envelope along the line is :mod:`admpcc.model.envelope`'s.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from .. import settings as check
+from ..provenance import cache_folder
+from .reference import ReferencePath
 
 
 @dataclass(frozen=True)
@@ -62,6 +60,8 @@ class LineSettings:
 def _offset(ref, settings: LineSettings) -> np.ndarray:
     """The optimal offset ``n`` on a grid of every ``stride``-th point of ``ref.theta``, and
     that stride."""
+    # CasADi and SciPy only where a line is computed: LineSettings is part of every scenario's
+    # settings, which load without the solvers.
     import casadi as ca
 
     stride = max(int(round(settings.spacing / ref.ds)), 1)
@@ -127,8 +127,6 @@ def driving_line(ref, settings: LineSettings = LineSettings()) -> dict:
     metres per centre-line metre), ``kappa`` (1/m, > 0 turning left) and ``dkappa`` (by the
     line's arc length, 1/m^2) at each point of ``ref.theta``; ``s``, the line's arc length
     there (from its point at ``theta = 0``), and ``s_length``, its lap."""
-    from ..provenance import cache_folder
-    from .reference import ReferencePath
 
     h = hashlib.sha256(Path(__file__).read_bytes() + repr(sorted(asdict(settings).items())).encode())
     for v in (ref.x, ref.y, ref.dx, ref.dy, ref.w_left, ref.w_right, [ref.length]):
@@ -169,35 +167,6 @@ def _roll(v, shift: int):
     return ca.vertcat(v[size - shift:], v[:size - shift]) if shift else v
 
 
-def speed_envelope(s: np.ndarray, length: float, kappa: np.ndarray, dkappa: np.ndarray | None,
-                   a_lat: float, a_brake: float, kappa_rate: float | None, v_cap: float) -> np.ndarray:
-    """The envelope of :mod:`admpcc.model.line` at the points ``s`` (arc length, increasing, one
-    lap of ``length``) of a line with curvature ``kappa`` and its derivative ``dkappa`` (None, or
-    ``kappa_rate`` None: no steering-rate term)."""
-    v2 = np.minimum(a_lat / np.maximum(np.abs(kappa), 1e-9), v_cap**2)
-    if dkappa is not None and kappa_rate is not None:
-        v2 = np.minimum(v2, (kappa_rate / np.maximum(np.abs(dkappa), 1e-12)) ** 2)
-    s2 = np.concatenate([s, s + length])
-    c = np.tile(v2, 2) + 2 * a_brake * s2
-    v2_safe = np.minimum.accumulate(c[::-1])[::-1] - 2 * a_brake * s2
-    return np.sqrt(v2_safe[: s.size])
-
-
-def viability_envelope(ref, line: dict | None, mu: float, ca: float, params, ddelta_max: float,
-                       accel_max: float, profile_factor: float, v_cap: float) -> np.ndarray:
-    """The speed envelope (m/s, on ``ref``'s grid) the MPCC's viability rows use: that of
-    :func:`speed_envelope` on the driving ``line`` (:func:`driving_line`; None: on the centre line,
-    without the steering-rate term) with ``profile_factor`` of the peak friction ``mu`` (the
-    weaker axle's), of full braking ``Ca accel_max`` and of the steering rate's curvature rate
-    ``ddelta_max / L``, capped at ``v_cap``."""
-    a_lat, a_brake = profile_factor * mu * params.g, profile_factor * ca * accel_max
-    if line is None:
-        return ref.braking_speed(a_lat, a_brake, v_cap)
-    rate = profile_factor * ddelta_max / (params.lf + params.lr)
-    return speed_envelope(line["s"], line["s_length"], line["kappa"], line["dkappa"], a_lat,
-                          a_brake, rate, v_cap)
-
-
 def drivability(ref, params, delta_max: float = 0.4189, settings: LineSettings = LineSettings()) -> dict:
     """Whether a car of ``params`` (turning radius ``L / tan(delta_max)`` at full lock) can drive
     round every corner of ``ref`` inside its corridor: the tightest radius of the centre line, of
@@ -205,7 +174,6 @@ def drivability(ref, params, delta_max: float = 0.4189, settings: LineSettings =
     and almost no pull to the centre line (the centre of mass up to the edge, the plant's own
     limit), with where along the centre line each is (m). A corner whose least-curved line is
     tighter than the turning radius cannot be driven at any speed."""
-    from dataclasses import replace
 
     kappa_c = np.abs(ref.dx * ref.ddy - ref.dy * ref.ddx)
     out = {"turning_radius_m": (params.lf + params.lr) / np.tan(delta_max),

@@ -117,15 +117,3 @@ class ReferencePath:
         to one lap)."""
         theta = np.asarray(theta, dtype=float)
         return self._core.refine(np.ravel(X), np.ravel(Y), theta.ravel(), 2.0, 2).reshape(theta.shape)
-
-    def braking_speed(self, a_lat: float, a_brake: float, v_cap: float) -> np.ndarray:
-        """Highest speed at each grid point from which every later corner can still be taken.
-
-        Corner speed ``sqrt(a_lat / |kappa|)`` (capped at ``v_cap``), propagated backwards at the
-        deceleration ``a_brake``: ``v_i^2 = min_{j >= i} (v_j^2 + 2 a_brake (s_j - s_i))``, a
-        reversed running minimum over two laps so that the wrap-around is included.
-        """
-        from .line import speed_envelope
-
-        kappa = self.dx * self.ddy - self.dy * self.ddx
-        return speed_envelope(self.theta, self.length, kappa, None, a_lat, a_brake, None, v_cap)

@@ -80,7 +80,6 @@ Choices the paper leaves open (all in :class:`admpcc.mpcc.MPCCConfig`):
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
@@ -89,7 +88,8 @@ import numpy as np
 
 from ..defaults import ETA_GT
 from ..model import NETA, NU, NX, ReferencePath
-from ..model.line import driving_line, viability_envelope
+from ..model.envelope import Envelope
+from ..model.line import driving_line
 from ..model.twin import build_model, default_params
 from . import lanes
 from .codegen import compiled_library
@@ -138,7 +138,7 @@ class MPCC:
         self.params = default_params() if params is None else params
         self.limits = config.limits(self.params)
         self._model = build_model(self.params, config.dt, config.M)
-        self._speed_profiles: dict[tuple[float, float], np.ndarray] = {}
+        self.envelope = Envelope(ref, self.line, self.params, config)
         self._function_envelope = (None, None)  # (envelope_key, envelope) of the last eta function
         self._no_speed_limit = np.full(ref.theta.size, config.v_max)
         self._stage_starts = np.arange(config.T_h + 1) * (NZ + NW)  # in the packed variables
@@ -205,31 +205,10 @@ class MPCC:
         return np.concatenate(lbx), np.concatenate(ubx)
 
     def speed_envelope(self, eta) -> np.ndarray:
-        """The viability envelope (m/s, on ``ref``'s grid) under the believed ``eta``: the
-        envelope of :mod:`admpcc.model.line` on the driving line (the centre line when
-        ``config.line`` is off: no steering-rate term), with ``profile_factor`` of the peak
-        friction of the weaker axle, of full braking (scaled by the drive gain ``Ca``) and of
-        the steering rate; all NaN when ``eta`` is not finite. ``eta``: one (7,) for the whole
-        lap, or one per grid point (``(ref.theta.size, 7)``, the friction where each corner and
-        each braking zone is; braking then at the lap's lowest ``Ca``)."""
-        eta = np.asarray(eta, dtype=float)
-        if eta.ndim == 2:
-            mu = np.round(np.minimum(eta[:, 0], eta[:, 3]), 3)
-            gain = round(float(np.min(eta[:, 6])), 3)
-            if not (np.all(np.isfinite(mu)) and np.isfinite(gain)):
-                return np.full(self.ref.theta.size, np.nan)
-            return self._envelope(mu, gain)
-        key = (round(float(min(eta[0], eta[3])), 3), round(float(eta[6]), 3))
-        if not (math.isfinite(key[0]) and math.isfinite(key[1])):
-            return np.full(self.ref.theta.size, np.nan)
-        if key not in self._speed_profiles:
-            self._speed_profiles[key] = self._envelope(*key)
-        return self._speed_profiles[key]
-
-    def _envelope(self, mu, gain: float) -> np.ndarray:
-        c = self.config
-        return viability_envelope(self.ref, self.line, mu, gain, self.params, self.limits["ddelta_max"],
-                                  self.limits["accel_max"], c.profile_factor, c.v_max)
+        """The viability envelope (m/s, on ``ref``'s grid) under the believed ``eta`` that the
+        speed rows hold the plan under (:class:`admpcc.model.envelope.Envelope` of this
+        configuration, on the driving line; one ``eta`` or one per grid point)."""
+        return self.envelope(eta)
 
     def _speed_grid(self, eta) -> np.ndarray:
         """The speed rows' limit on ``ref``'s grid under ``eta`` (as for :meth:`solve`)."""

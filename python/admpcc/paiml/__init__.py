@@ -1,8 +1,8 @@
 """PaIML (paper §III-C, SPEC §7): the MPCC's weights ``q`` predicted online from the friction
-the controller believes and the car's state, learned from the Diff-MPCC's labels.
+the controller believes and the car's state, learned from the Diff-MPCC's labels (training is
+:mod:`admpcc.training`'s, above the labels; this package is what the controllers use online).
 
 * :mod:`.features`: the feature function, the same for labels, training and online use.
-* :mod:`.train`: ``admpcc paiml train``: one XGBoost regressor of ``log q`` per weight, validated.
 * :mod:`.model`: a model on disk (UBJ boosters and a JSON sidecar) and its predictions.
 * :mod:`.online`: :class:`WeightPredictor`, the controllers' source of ``q``, and which model a
   track gets (:func:`model_for_track`).

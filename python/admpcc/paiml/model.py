@@ -46,6 +46,8 @@ class ModelError(ValueError):
 
 
 def xgboost_version() -> str:
+    # XGBoost only where boosters are read or checked: every controller imports this module, and
+    # the online prediction walks the trees as numpy arrays (admpcc.paiml.trees).
     import xgboost
 
     return xgboost.__version__

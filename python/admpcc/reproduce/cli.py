@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from ..runs import RACE_TIMEOUT_S
+from ..defaults import RACE_TIMEOUT_S
 
 
 def add_parser(sub) -> None:

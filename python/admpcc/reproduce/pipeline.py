@@ -13,29 +13,28 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from ..defaults import SOLVERS
+from .._sim import Track
+from ..defaults import RACE_TIMEOUT_S, SOLVERS
+from ..layouts import ZONE_COUNT, ZONE_GAP_M, ZONE_LENGTH_M, ZONE_MU
+from ..plots import compute_png, eta_png, q_png, speed_png, trajectories_png
 from ..provenance import code_version, machine, now
-from ..runs import RACE_TIMEOUT_S
+from ..report import lap_only, write_csv
+from ..runlog import read_log
+from ..runs import run_all
 from ..scenarios import load_scenario
+from ..tracks import resolve_track
 from . import analysis, paper, tables
-from .plan import ZONE_COUNT, ZONE_GAP_M, ZONE_LENGTH_M, ZONE_MU, build_plan
+from .plan import build_plan
 
 QUICK = {"laps": 1, "variants": 2}
 
 
 def _lap_length(scenario: str) -> float:
-    from .. import Track
-    from ..tracks import resolve_track
-
     s = load_scenario(scenario)
     return Track.from_csv(resolve_track(s.track), scale=s.scale).length
 
 
 def _figures(results: dict, table: str, solver: str, out: Path, lap: int | None) -> list[str]:
-    from ..plots import compute_png, eta_png, q_png, speed_png, trajectories_png
-    from ..report import lap_only
-    from ..runlog import read_log
-
     runs = []
     for key, s in results.items():
         if s.get("spec", {}).get("table") == table and s.get("solver") == solver:
@@ -69,7 +68,6 @@ def reproduce(out="runs/reproduce", laps: int = 10, solvers=SOLVERS, variants: i
     out.mkdir(parents=True, exist_ok=True)
     started, when = time.perf_counter(), now()
     plan = build_plan(single, multi, laps, list(solvers), variants, seed, _lap_length(multi), controllers, model)
-    from ..runs import run_all
 
     specs = [{**spec.to_dict(), "plots": spec.log} for spec in plan]
     results = run_all(specs, out, executor, workers, scheduler, slurm, progress, timeout_per_lap_s)
@@ -80,9 +78,9 @@ def reproduce(out="runs/reproduce", laps: int = 10, solvers=SOLVERS, variants: i
     t2 = tables.table_rows(by_table["II"], paper.TABLE_II)
     unfinished = [s for s in specs if s["key"] in failed and s["table"] == "robust"]
     rob = tables.robustness_rows(by_table["robust"], unfinished)
-    tables.write_csv(t1, tables.TABLE_COLUMNS, out / "table1.csv")
-    tables.write_csv(t2, tables.TABLE_COLUMNS, out / "table2.csv")
-    tables.write_csv(rob, tables.ROBUST_COLUMNS, out / "robustness.csv")
+    write_csv(t1, tables.TABLE_COLUMNS, out / "table1.csv")
+    write_csv(t2, tables.TABLE_COLUMNS, out / "table2.csv")
+    write_csv(rob, tables.ROBUST_COLUMNS, out / "robustness.csv")
     wall = time.perf_counter() - started
     m = machine()
     md = ["# Reproducing AD-MPCC", "",

@@ -1,10 +1,8 @@
 """The races of a reproduction: Table I, Table II, and the robustness variants.
 
 Robustness variants: the multi-surface scenario with its zones replaced by a seeded random
-layout per variant (``numpy.random.default_rng(seed + variant)``): 1 to 3 zones (uniform), each
-``ZONE_LENGTH_M`` long (uniform), placed uniformly on the lap without overlap and at least
-``ZONE_GAP_M`` apart, not across the start line, each with its own peak friction uniform in
-``ZONE_MU``; ``mu`` 1.2 elsewhere as in the paper's multi-surface lap.
+layout per variant (:func:`admpcc.layouts.zone_layout` with ``numpy.random.default_rng(seed +
+variant)``); ``mu`` 1.2 elsewhere as in the paper's multi-surface lap.
 """
 
 from __future__ import annotations
@@ -13,12 +11,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ..layouts import zone_layout
+from ..scenarios import load_scenario
 from .paper import CONTROLLERS
-
-ZONE_COUNT = (1, 3)
-ZONE_LENGTH_M = (40.0, 120.0)
-ZONE_MU = (0.55, 0.95)
-ZONE_GAP_M = 30.0
 
 
 @dataclass(frozen=True)
@@ -45,25 +40,11 @@ class RaceSpec:
         return asdict(self)
 
 
-def zone_layout(length_m: float, rng: np.random.Generator, tries: int = 1000) -> tuple:
-    """One random layout on a lap of ``length_m`` metres (module docstring)."""
-    n = int(rng.integers(ZONE_COUNT[0], ZONE_COUNT[1] + 1))
-    for _ in range(tries):
-        lengths = rng.uniform(*ZONE_LENGTH_M, size=n)
-        starts = np.sort(rng.uniform(0.0, length_m - lengths.max(), size=n))
-        ends = starts + lengths
-        if np.all(starts[1:] >= ends[:-1] + ZONE_GAP_M) and ends[-1] < length_m:
-            mus = rng.uniform(*ZONE_MU, size=n)
-            return tuple((round(float(s), 1), round(float(e), 1), round(float(m), 3)) for s, e, m in zip(starts, ends, mus))
-    raise ValueError(f"no layout of {n} zones fits a lap of {length_m:.0f} m")
-
-
 def build_plan(single: str, multi: str, laps: int, solvers, variants: int, seed: int, multi_length_m: float,
                controllers=CONTROLLERS, model: str | None = None) -> list[RaceSpec]:
     """Table I (``single``, ``laps`` laps), Table II (``multi``, its own laps: 1 for the paper's,
     10 for ``multi-surface-10``) and ``variants`` robustness layouts of ``multi`` (1 lap), every
     controller with every solver."""
-    from ..scenarios import load_scenario
 
     multi_laps = load_scenario(multi).laps
     plan = []

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import csv
-from pathlib import Path
-
 import numpy as np
 
+from ..report import cell
 from . import paper
 
 TABLE_COLUMNS = ("controller", "solver", "completed_laps", "laps", "crashed", "crash_m", "lap_s", "vx", "offset_m",
@@ -68,25 +66,6 @@ def robustness_rows(summaries: list[dict], unfinished: list[dict] = ()) -> list[
                      "crash_m": " ".join(f"{v}:{m:.0f}" for v, m in crashes),
                      "unfinished": " ".join(str(v) for v in missing)})
     return rows
-
-
-def write_csv(rows: list[dict], columns, path) -> Path:
-    path = Path(path)
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(columns))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: "" if r.get(k) is None else r[k] for k in columns})
-    return path
-
-
-def cell(v, digits: int = 2) -> str:
-    """A table cell: ``-`` for missing, yes/no, floats to ``digits`` places."""
-    if v is None:
-        return "-"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    return f"{v:.{digits}f}" if isinstance(v, float) else str(v)
 
 
 def markdown_table(rows: list[dict]) -> str:

@@ -6,6 +6,10 @@ import math
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+from ..plots import draw_track
 
 PANEL_IN = 3.4
 """Width and height of one panel, inches."""
@@ -34,10 +38,7 @@ def montage_png(panels: dict[str, list[tuple[str, object, dict | None]]], path, 
     and every solver's line in its own colour, a cross where it crashed; the title gives each
     solver's mean lap time or crash point.
     """
-    from matplotlib.figure import Figure
-    from matplotlib.lines import Line2D
 
-    from ..plots import draw_track
 
     if not panels:
         raise ValueError("montage: no races to draw")

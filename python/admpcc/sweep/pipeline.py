@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..runlog import read_log
 from . import table
 from .montage import montage_png
 from .plan import SweepSpec, plan_sweep
@@ -41,8 +42,6 @@ def _title(plan: list[SweepSpec], rows: list[dict]) -> str:
 
 
 def _montage(plan: list[SweepSpec], results: dict, out: Path, title: str) -> Path | None:
-    from ..runlog import read_log
-
     panels: dict[str, list] = {}
     for spec in plan:
         log_path = out / "runs" / spec.key / "run.mcap"

@@ -11,7 +11,14 @@ import re
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numpy as np
+
+from .._sim import Track
+from ..controllers.registry import CONTROLLERS
 from ..defaults import GRIPS, SOLVERS
+from ..layouts import zone_layout
+from ..scenarios import BUILTIN_SCENARIOS, load_scenario
+from ..tracks import list_tracks, resolve_track
 
 ALL = "all"
 """The ``--tracks`` value that means every track on the search path."""
@@ -61,7 +68,6 @@ def resolve_tracks(tracks) -> list[tuple[str, Path]]:
     """``[(name, csv_path)]`` of ``tracks`` (names, paths, or ``all``), in the order given (``all``:
     :func:`~admpcc.tracks.list_tracks`'s), each once; raises
     :class:`~admpcc.tracks.TrackNotFoundError` for a name that does not resolve."""
-    from ..tracks import list_tracks, resolve_track
 
     out: dict[str, Path] = {}
     for name in _names(tracks):
@@ -84,12 +90,10 @@ def plan_sweep(tracks, controller: str, scenario: str, solvers=(None,), scale: f
                zones_seed: int | None = None, grip: str | None = None) -> list[SweepSpec]:
     """The races of a sweep: every track of ``tracks`` (:func:`resolve_tracks`) with each of
     ``solvers`` (``None``: the scenario's own). With ``zones_seed`` the k-th track's surface is
-    the seeded layout of :func:`admpcc.reproduce.plan.zone_layout` (``default_rng(zones_seed +
+    the seeded layout of :func:`admpcc.layouts.zone_layout` (``default_rng(zones_seed +
     k)``, on its lap at the sweep's scale) instead of the scenario's zones. Raises ValueError for
     a bad scale, lap count, solver, controller or grip, and for two tracks whose keys would
     collide."""
-    from ..controllers.registry import CONTROLLERS
-    from ..scenarios import BUILTIN_SCENARIOS, load_scenario
 
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}")
@@ -121,10 +125,7 @@ def plan_sweep(tracks, controller: str, scenario: str, solvers=(None,), scale: f
 
 def _layout(path: Path, scale: float, seed: int) -> tuple:
     """The seeded zone layout (lists, as JSON keeps them) on the lap of ``path`` at ``scale``."""
-    import numpy as np
 
-    from .._sim import Track
-    from ..reproduce.plan import zone_layout
 
     length = Track.from_csv(str(path), scale=scale).length
     try:

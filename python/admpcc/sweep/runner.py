@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from ..runs import run_all
 from .plan import SweepSpec
 
 
@@ -41,7 +42,6 @@ def run_sweep(plan: list[SweepSpec], out, executor: str = "dask", workers: int |
               scheduler: str | None = None, slurm=None, progress: bool = True) -> dict:
     """Every race of ``plan`` (:func:`admpcc.runs.run_all`); their summaries by key. Checks the
     folder first (:func:`check_resumable`)."""
-    from ..runs import run_all
 
     check_resumable(plan, out)
     return run_all([spec.to_dict() for spec in plan], Path(out), executor, workers, scheduler, slurm, progress)

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from ..reproduce.tables import cell as _cell
-from ..reproduce.tables import write_csv
+from ..report import cell as _cell
+from ..report import write_csv
 
 COLUMNS = ("track", "solver", "controller", "scenario", "scale", "laps", "completed_laps", "completed",
            "crashed", "crash_m", "lap_s", "vx", "offset_m", "max_offset_m", "compute_median_ms",

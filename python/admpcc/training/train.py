@@ -13,20 +13,21 @@ state on its label set's track by the same function the controllers call online.
 from __future__ import annotations
 
 import numpy as np
+import xgboost
 
+from .._sim import Track
+from ..defaults import DEPTH, LEARNING_RATE, TREES
+from ..labels.settings import LabelError
+from ..labels.store import LabelStore
+from ..model import ETA_NAMES, STATE_NAMES, ReferencePath
+from ..paiml.features import FEATURE_SETS, PAPER_FEATURES, TRACK_BOUND, feature_function, track_identity
+from ..paiml.model import FORMAT, TRANSFORM, WEIGHTS, PaIMLModel, default_box, xgboost_version
 from ..provenance import code_version, machine, now, stable_hash
-from .features import FEATURE_SETS, PAPER_FEATURES, TRACK_BOUND, feature_function, track_identity
-from .model import FORMAT, TRANSFORM, WEIGHTS, PaIMLModel, default_box, xgboost_version
-
-TREES, DEPTH, LEARNING_RATE = 100, 6, 0.3
-"""The paper's 100 trees of depth 6; XGBoost's default learning rate."""
+from ..tracks import resolve_track
 
 
 def _track_ref(scenario: dict):
     """The centre line (:class:`admpcc.model.ReferencePath`) of a label set's states scenario."""
-    from .._sim import Track
-    from ..model import ReferencePath
-    from ..tracks import resolve_track
 
     track = Track.from_csv(resolve_track(scenario["track"]), scale=scenario["scale"])
     return ReferencePath.from_export(track.export(), half_width=scenario.get("half_width"))
@@ -35,7 +36,6 @@ def _track_ref(scenario: dict):
 def row_features(rows: list[dict], feature_set: str, scenario: dict) -> list[list[float]]:
     """The ``feature_set`` features of label rows of the states ``scenario``: the paper's as the
     labels stored them, others by their online function on the rows' state, ``theta`` and ``eta``."""
-    from ..model import ETA_NAMES, STATE_NAMES
 
     if feature_set == "paper":
         return [[r[f"f_{n}"] for n in PAPER_FEATURES] for r in rows]
@@ -47,8 +47,6 @@ def row_features(rows: list[dict], feature_set: str, scenario: dict) -> list[lis
 def load_rows(labels_dirs, feature_set: str = "paper", include_invalid: bool = False):
     """``(X, log Q, mu, track, sources)`` of the usable rows of the label sets in ``labels_dirs``
     (``track``: each row's track name)."""
-    from ..labels.settings import LabelError
-    from ..labels.store import LabelStore
 
     if feature_set not in FEATURE_SETS:
         raise ValueError(f"unknown feature set {feature_set!r} (known: {', '.join(FEATURE_SETS)})")
@@ -74,7 +72,6 @@ def load_rows(labels_dirs, feature_set: str = "paper", include_invalid: bool = F
 
 def fit(X, Y, trees: int = TREES, depth: int = DEPTH, learning_rate: float = LEARNING_RATE, seed: int = 0):
     """One booster per column of ``Y``."""
-    import xgboost
 
     params = {"max_depth": depth, "eta": learning_rate, "objective": "reg:squarederror", "nthread": 1,
               "seed": seed, "tree_method": "hist"}
@@ -91,8 +88,6 @@ def _scores(Y, P) -> dict:
 
 
 def _predict(boosters, X):
-    import xgboost
-
     d = xgboost.DMatrix(X)
     return np.column_stack([b.predict(d) for b in boosters])
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import sys
 
+from ..defaults import DEPTH, LEARNING_RATE, TREES
+
 
 def add_parser(sub) -> None:
-    from .train import DEPTH, LEARNING_RATE, TREES
-
     paiml = sub.add_parser("paiml", help="PaIML: learn the MPCC weights from Diff-MPCC labels")
     psub = paiml.add_subparsers(dest="paiml_cmd", required=True)
     t = psub.add_parser("train", help="train one XGBoost regressor of log q per weight, with validation")
