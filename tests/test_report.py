@@ -73,7 +73,7 @@ def test_table_has_the_papers_layout_and_marks_the_best_finisher():
     assert rows["Avg. $v_x$ [m/s]"] == ["11.383", "**13.591**", "*crashed*"]  # a crashed run never wins
     assert rows["Avg. lateral offset [m]"] == ["**1.500**", "**1.500**", "*crashed*"]
     assert rows["Avg. comp. time [ms]"][0] == "**20.00**"
-    assert rows["Crashed"] == ["no", "no", "at 2412 m"]
+    assert rows["Ended"] == ["completed", "completed", "crashed at 2412 m"]
     assert rows["Completed laps"] == ["10/10", "10/10", "3/10"]
 
 

@@ -46,7 +46,7 @@ def test_tables_have_the_expected_columns_and_the_races_numbers(report):
             assert (row["lap_s"] == "") == (s["avg_lap_time_s"] is None)
     for row in _csv(out / "robustness.csv"):
         s = json.loads((out / "runs" / f"robust000-fatrop-{row['controller']}" / "summary.json").read_text())
-        assert int(row["completed"]) == int(not s["crashed"]) and int(row["variants"]) == 1
+        assert int(row["completed"]) == int(s["outcome"] == "completed") and int(row["variants"]) == 1
     assert "table1-fatrop-trajectories.png" in text and (out / "table1-fatrop-trajectories.png").is_file()
 
 

@@ -60,16 +60,17 @@ def test_the_table_has_the_races_numbers(swept):
         assert _number(row["compute_p99_ms"]) == s["compute_ms"]["p99"]
         assert int(row["solver_failures"]) == s["solver_failures"] and int(row["steps"]) == s["steps"]
         assert int(row["completed_laps"]) == s["completed_laps"] and int(row["laps"]) == 1
-        assert row["crashed"] == str(s["crashed"]) and _number(row["crash_m"]) == s["crash_progress_m"]
-        assert row["completed"] == str(not s["crashed"] and s["completed_laps"] == 1)
-        assert (row["crash_reason"] or None) == s["crash_reason"] and (s["crash_reason"] is None) != s["crashed"]
+        assert row["outcome"] == s["outcome"] and _number(row["failure_m"]) == s["failure_m"]
+        assert row["completed"] == str(s["outcome"] == "completed" and s["completed_laps"] == 1)
+        assert (row["failure_reason"] or None) == s["failure_reason"]
+        assert (s["failure_reason"] is None) == (s["outcome"] == "completed")
         assert row["error"] == ""
     md = (out / "sweep.md").read_text()
     done = sum(r["completed"] == "True" for r in rows)
     assert f"Completed: fatrop {done}/{len(rows)}." in md
     for r, mine in zip(rows, result.rows):
         assert f"| {r['track']} | fatrop | {r['completed_laps']}/1 |" in md
-        assert mine["crash_reason"] is None or mine["crash_reason"] in md
+        assert mine["failure_reason"] is None or mine["failure_reason"] in md
     assert result.montage == out / "montage.png" and result.montage.read_bytes()[:4] == b"\x89PNG"
 
 

@@ -244,7 +244,7 @@ def _corner(line: _Centreline, steps: CrashSteps, i0: int, ic: int, lap_shift: f
         (i0 + int(passed[0]) if reached else ic)
 
 
-def _tyres(steps: CrashSteps, win: slice, params) -> dict:
+def tyre_findings(steps: CrashSteps, win: slice, params) -> dict:
     """Slip against the peak per axle (against the road's ``eta`` where known), full lock and
     failed solves over the window: the :class:`CrashAnalysis` fields of the same names."""
     road = steps.eta_true if steps.eta_true is not None and np.isfinite(steps.eta_true[win]).all() \
@@ -298,7 +298,7 @@ def analyse_crash(steps: CrashSteps, track, params=None, half_width: float | Non
         **corner, entry_speed=float(steps.states[i_entry, 3]), envelope_speed=envelope,
         mu_believed=mu_b if envelope is not None else None, mu_road=mu_road, envelope_road=envelope_road,
         turning_radius_m=(params.lf + params.lr) / math.tan(params.delta_max),
-        **_tyres(steps, slice(i0, ic + 1), params), window_s=float((ic - i0) * steps.dt))
+        **tyre_findings(steps, slice(i0, ic + 1), params), window_s=float((ic - i0) * steps.dt))
 
 
 def explain_crash(steps: CrashSteps, track, params=None, half_width: float | None = None,

@@ -17,6 +17,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
 from .grip import GripMap
+from .outcome import ending, outcome
 from .runlog import RaceLog, TrackGeometry, mu_colour
 
 #: Pacejka parameters of the paper's parameter figures: (column of eta, panel title).
@@ -53,8 +54,8 @@ def _title(log: RaceLog) -> str:
     head = f"{m.get('controller', '?')} on {m.get('scenario', '?')} ({m.get('track', '?')} x{m.get('scale', '?')})"
     if s is None:
         return f"{head}: unfinished log, {log.n_steps} steps"
-    if s["crashed"]:
-        return f"{head}: crashed at {s['crash_progress_m']:.0f} m"
+    if outcome(s) in ("crashed", "spun"):
+        return f"{head}: {ending(s)}"
     if s["avg_lap_time_s"] is None:
         return f"{head}: no lap completed in {s['steps']} steps"
     return f"{head}: mean lap {s['avg_lap_time_s']:.2f} s, mean vx {s['avg_vx_mps']:.2f} m/s"

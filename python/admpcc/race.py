@@ -1,12 +1,14 @@
 """Closed-loop races: a controller drives the Rust plant through a scenario (SPEC §6).
 
 The run ends when the requested laps are done, when the car crashes (|lateral offset| beyond
-the half width) or, as a safety net, after the time a car crawling at 2 m/s would need.
-Metrics: completed laps, crash and where (``crash_progress_m``: metres of progress since the
-start) and why (``crash_reason``: a sentence from :mod:`admpcc.crash`, None without a crash), lap
-times, mean ``vx``, mean and max |lateral offset|, compute time per control step (everything the
-controller does), solver failures, and per surface zone the peak friction that the controller's
-``eta`` implied while the car was in it.
+the half width), when it has spun (turned against the track or driving the wrong way,
+:mod:`admpcc.spin`) or, as a safety net, after the time a car crawling at 2 m/s would need. Its
+``outcome`` is one of :data:`admpcc.outcome.OUTCOMES`; ``failure_m`` is the progress (metres since the start)
+where a crash happened or a spin began, and ``failure_reason`` a sentence from :mod:`admpcc.crash`
+or :mod:`admpcc.spin` (``crash_progress_m`` and ``crash_reason`` the same for crashes only).
+Metrics: completed laps, lap times, mean ``vx``, mean and max |lateral offset|, compute time per
+control step (everything the controller does), solver failures, and per surface zone the peak
+friction that the controller's ``eta`` implied while the car was in it.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from .model import VehicleParams, effective_peak_friction
 from .plots import race_plots
 from .runlog import RaceLogWriter, read_log
 from .scenarios import Scenario, load_with
+from .spin import SpinWatch, explain_spin
 from .tracks import resolve_track
 
 
@@ -50,7 +53,7 @@ class RaceRecorder:
 
 
 def summarize(scenario: Scenario, controller_name: str, sim: Sim, surface: SurfaceMap,
-              rec: RaceRecorder, params: VehicleParams) -> dict:
+              rec: RaceRecorder, params: VehicleParams, spin: SpinWatch | None = None) -> dict:
     """The metrics of SPEC §6 with the keys of ``summary.json`` (:func:`run_race` adds the learned
     controllers' ``paiml_model``, the folder of the model they used)."""
     rows = rec.rows
@@ -65,6 +68,13 @@ def summarize(scenario: Scenario, controller_name: str, sim: Sim, surface: Surfa
                       "mu_est_mean": float(np.mean(est)) if est else None})
     laps = sim.lap_times[: scenario.laps]
     stat = (lambda f: float(f(compute))) if compute.size else (lambda f: None)
+    spun = spin is not None and spin.spun and not sim.crashed
+    outcome = ("crashed" if sim.crashed else "spun" if spun else
+               "completed" if sim.laps >= scenario.laps else "unfinished")
+    crash_reason = (explain_crash(steps_from_rows(rows, scenario.dt), sim.track, params, scenario.half_width,
+                                  scenario.controller.mpcc) if sim.crashed else None)
+    spin_reason = explain_spin(steps_from_rows(rows, scenario.dt), spin.furthest_step, sim.track, params) \
+        if spun else None
     return {
         "controller": controller_name,
         "scenario": scenario.name,
@@ -72,7 +82,11 @@ def summarize(scenario: Scenario, controller_name: str, sim: Sim, surface: Surfa
         "scale": scenario.scale,
         "laps_requested": scenario.laps,
         "completed_laps": min(sim.laps, scenario.laps),
+        "outcome": outcome,
+        "failure_m": sim.crash_progress if sim.crashed else spin.furthest if spun else None,
+        "failure_reason": crash_reason or spin_reason,
         "crashed": sim.crashed,
+        "spun": spun,
         "crash_progress_m": sim.crash_progress,
         "lap_times_s": laps,
         "avg_lap_time_s": float(np.mean(laps)) if laps else None,
@@ -85,8 +99,7 @@ def summarize(scenario: Scenario, controller_name: str, sim: Sim, surface: Surfa
         "counts": _counts(rows),
         "steps": len(rows),
         "surface_zones": zones,
-        "crash_reason": (explain_crash(steps_from_rows(rows, scenario.dt), sim.track, params, scenario.half_width)
-                         if sim.crashed else None),
+        "crash_reason": crash_reason,
     }
 
 
@@ -123,8 +136,8 @@ def run_race(scenario: Scenario, controller_name: str = "mpcc", *, progress: boo
     rec = RaceRecorder()
     log = None if log_path is None else _open_log(log_path, scenario, controller_name, track, surface, params)
     try:
-        _drive(scenario, controller, sim, rec, f"{controller_name} on {scenario.name}", progress, on_step, log)
-        summary = summarize(scenario, controller_name, sim, surface, rec, params)
+        spin = _drive(scenario, controller, sim, rec, f"{controller_name} on {scenario.name}", progress, on_step, log)
+        summary = summarize(scenario, controller_name, sim, surface, rec, params, spin)
         weights = getattr(controller, "weights", None)  # the learned controllers' PaIML
         if weights is not None:
             summary["paiml_model"] = weights.model.label
@@ -145,8 +158,9 @@ def _open_log(path, scenario: Scenario, controller_name: str, track, surface, pa
 
 
 def _drive(scenario: Scenario, controller, sim: Sim, rec: RaceRecorder, desc: str, progress: bool,
-           on_step, log) -> None:
-    """The closed loop: observe, act, step the plant, record (and log) until done or crashed."""
+           on_step, log) -> SpinWatch:
+    """The closed loop: observe, act, step the plant, record (and log) until done, crashed or
+    spun; the spin watch, which says whether it spun and where."""
     u_prev = np.zeros(2)
     obs = Observation(0.0, sim.state, sim.theta, sim.progress, 0, u_prev)
     controller.reset(obs)
@@ -154,6 +168,7 @@ def _drive(scenario: Scenario, controller, sim: Sim, rec: RaceRecorder, desc: st
     max_steps = int(np.ceil(total / (2.0 * scenario.dt)))
     bar = _progress_bar(total, desc, progress)
     grip = getattr(controller, "grip_map", None)
+    spin = SpinWatch(sim.track, scenario.dt)
     for _ in range(max_steps):
         action = controller.act(obs)
         mu_true, eta_true = sim.mu, sim.eta
@@ -165,18 +180,30 @@ def _drive(scenario: Scenario, controller, sim: Sim, rec: RaceRecorder, desc: st
                 log.write_grip(grip)
         if on_step is not None:
             on_step(rec.rows[-1])
-        bar.update(max(0.0, min(info["progress"], total) - bar.n))
-        if info["crashed"] or info["laps"] >= scenario.laps:
+        spun = spin.update(info["state"], info["theta"], info["progress"])
+        bar.update(max(0.0, min(spin.furthest, total) - bar.n))
+        if info["crashed"] or spun or info["laps"] >= scenario.laps:
             break
         obs = Observation(sim.time, info["state"], info["theta"], info["progress"], info["laps"], info["applied"])
     if log is not None and grip is not None and not (rec.rows and rec.rows[-1]["info"]["lap_completed"]):
         log.write_grip(grip)  # where the race ended off the line
     bar.close()
+    return spin
 
 
 def _progress_bar(total: float, desc: str, enabled: bool):
     return tqdm(total=total, desc=desc, unit="m", disable=not enabled, file=sys.stderr, mininterval=0.5,
                 bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} m [{elapsed}<{remaining}]")
+
+
+_REASON = {"crashed": "crash reason", "spun": "spin reason"}
+
+
+def _ending(s: dict) -> str:
+    """What the laps line adds for a race that did not end well."""
+    if s["outcome"] in ("crashed", "spun"):
+        return f"  {s['outcome'].upper()} at {s['failure_m']:.1f} m"
+    return "  UNFINISHED (too slow)" if s["outcome"] == "unfinished" else ""
 
 
 def format_summary(s: dict) -> str:
@@ -186,8 +213,7 @@ def format_summary(s: dict) -> str:
     lines = [
         f"controller        {s['controller']}",
         f"scenario          {s['scenario']}  ({s['track']} x {s['scale']})",
-        f"laps              {s['completed_laps']}/{s['laps_requested']}" + ("  CRASHED at "
-                                                                          f"{s['crash_progress_m']:.1f} m" if s["crashed"] else ""),
+        f"laps              {s['completed_laps']}/{s['laps_requested']}" + _ending(s),
         f"lap times [s]     {', '.join(f'{t:.2f}' for t in s['lap_times_s']) or '-'}",
         f"mean vx [m/s]     {num(s['avg_vx_mps'])}",
         f"|offset| [m]      mean {num(s['avg_lateral_offset_m'])}, max {num(s['max_lateral_offset_m'])}",
@@ -195,8 +221,8 @@ def format_summary(s: dict) -> str:
         f"p99 {num(s['compute_ms']['p99'], '{:.2f}')}, max {num(s['compute_ms']['max'], '{:.2f}')}",
         f"solver failures   {s['solver_failures']} of {s['steps']} steps",
     ]
-    if s.get("crash_reason"):
-        lines += textwrap.wrap(s["crash_reason"], 100, initial_indent=f"{'crash reason':<18}",
+    if s.get("failure_reason"):
+        lines += textwrap.wrap(s["failure_reason"], 100, initial_indent=f"{_REASON[s['outcome']]:<18}",
                                subsequent_indent=" " * 18)
     lines += [f"{k.replace('_', ' '):<17} {v} of {s['steps']} steps" for k, v in s.get("counts", {}).items()]
     if s.get("paiml_model"):

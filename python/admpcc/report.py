@@ -2,7 +2,8 @@
 
 Each run folder holds ``summary.json`` and ``run.mcap`` (what ``admpcc race`` writes). Runs are
 grouped by scenario; each group gets a table in the layout of the paper's Tables I and II (a row
-per metric, a column per controller, *crashed* where a run did not finish, the best finisher in
+per metric, a column per controller, how a run ended where it did not finish (*crashed*, *spun*,
+*unfinished*), the best finisher in
 bold) and overlays in the layout of Figs. 3-8: trajectories, speed profiles and the Pacejka
 parameters. The paper shows its ninth lap of ten; ``lap`` selects one lap the same way.
 """
@@ -18,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .outcome import ending, outcome
 from .plots import eta_png, speed_png, trajectories_png
 from .runlog import RaceLog, read_log
 
@@ -91,21 +93,21 @@ METRICS = (
 
 def results_table(runs: list[Run]) -> str:
     """The markdown table of one scenario's runs (rows: metrics, columns: runs)."""
-    finished = [not r.summary["crashed"] for r in runs]
+    finished = [outcome(r.summary) == "completed" for r in runs]
     lines = ["| | " + " | ".join(r.label for r in runs) + " |", "|---|" + "---:|" * len(runs)]
     for heading, value, digits, best in METRICS:
         values = [value(r.summary) for r in runs]
         ok = [v for v, f in zip(values, finished) if f and v is not None]
         top = best(ok) if ok else None
         cells = []
-        for v, f in zip(values, finished):
-            cell = "*crashed*" if not f else _fmt(v, digits)
+        for v, f, r in zip(values, finished, runs):
+            cell = f"*{outcome(r.summary)}*" if not f else _fmt(v, digits)
             cells.append(f"**{cell}**" if f and v is not None and v == top and len(ok) > 1 else cell)
         lines.append(f"| {heading} | " + " | ".join(cells) + " |")
     laps = [f"{r.summary['completed_laps']}/{r.summary['laps_requested']}" for r in runs]
-    crash = [f"at {r.summary['crash_progress_m']:.0f} m" if r.summary["crashed"] else "no" for r in runs]
+    ended = [ending(r.summary) for r in runs]
     failures = [f"{r.summary['solver_failures']} / {r.summary['steps']}" for r in runs]
-    for heading, cells in (("Completed laps", laps), ("Crashed", crash), ("Solver failures / steps", failures)):
+    for heading, cells in (("Completed laps", laps), ("Ended", ended), ("Solver failures / steps", failures)):
         lines.append(f"| {heading} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

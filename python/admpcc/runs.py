@@ -99,7 +99,8 @@ def run_all(specs: list[dict], out, executor: str = "dask", workers: int | None 
         for key, summary in runner.map(run_spec, items, str(out), timeout_per_lap_s, in_flight=runner.workers):
             results[key] = {"error": summary.why} if isinstance(summary, TaskError) else summary
             bar.update(1)
-            bar.set_postfix(crashed=sum(bool(r.get("crashed")) for r in results.values()), refresh=False)
+            bar.set_postfix(failed=sum(r.get("outcome", "completed") != "completed" or "error" in r
+                                       for r in results.values()), refresh=False)
     finally:
         bar.close()
         runner.close()

@@ -25,7 +25,6 @@ import time
 import numpy as np
 
 from .._sim import BatchSim
-
 from ..gym import RaceEnv, RaceVectorEnv
 from ..gym.observation import to_inputs
 

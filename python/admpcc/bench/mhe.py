@@ -19,9 +19,8 @@ import time
 import numpy as np
 
 from .._sim import Sim, SurfaceMap, Track
-from ..model import VehicleParams
-
 from ..estimation import MHE, MHEConfig
+from ..model import VehicleParams
 from ..scenarios import load_scenario
 from ..tracks import resolve_track
 

@@ -24,7 +24,6 @@ import numpy as np
 
 from .._sim import BatchSim, Sim, Track
 from ..model import VehicleParams, eta_from_mu
-
 from ..tracks import resolve_track
 
 TRACK = resolve_track("kart")

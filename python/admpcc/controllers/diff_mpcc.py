@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import time
 
-
 from ..paiml.online import WeightPredictor
 from .base import Action, MPCCLoop, Observation
 from .mpcc import fixed_eta

@@ -62,7 +62,8 @@ def collect(out, scenario: str = "single-surface", mus=PAPER_MUS, laps: int = 1,
                          "progress": float(obs.progress), "lap": int(obs.laps),
                          **{f"eta_{n}": float(v) for n, v in zip(ETA_NAMES, eta)},
                          "mpcc_ok": bool(action.solver_ok), "mpcc_status": action.status})
-        runs.append({"mu": float(mu), "completed_laps": summary["completed_laps"], "crashed": summary["crashed"],
+        runs.append({"mu": float(mu), "completed_laps": summary["completed_laps"], "outcome": summary["outcome"],
+                     "failure_m": summary["failure_m"], "crashed": summary["crashed"],
                      "crash_progress_m": summary["crash_progress_m"], "steps": summary["steps"],
                      "states": sum(1 for r in rows if r["mu"] == float(mu)), "lap_times_s": summary["lap_times_s"],
                      "solver_failures": summary["solver_failures"]})

@@ -14,6 +14,11 @@ def _fmt(v, digits=3):
     return "-" if v is None else f"{v:.{digits}f}"
 
 
+def _ended(row: dict) -> str:
+    """``crashed at 263 m``, ``spun at 262 m`` or ``unfinished`` of a table row."""
+    return f"{row['outcome']} at {row['failure_m']:.0f} m" if row["failure_m"] is not None else row["outcome"]
+
+
 def single_surface(rows: list[dict], solvers) -> list[str]:
     out = []
     for solver in solvers:
@@ -22,14 +27,14 @@ def single_surface(rows: list[dict], solvers) -> list[str]:
             continue
         base = t["mpcc"]
         lines = [f"**Single surface, {solver}.** MPCC "
-                 + ("crashed" if base["crashed"] else f"laps in {_fmt(base['lap_s'], 2)} s (mean offset {_fmt(base['offset_m'])} m)")
+                 + (base["outcome"] if base["outcome"] != "completed" else f"laps in {_fmt(base['lap_s'], 2)} s (mean offset {_fmt(base['offset_m'])} m)")
                  + "."]
         for c in ("a-mpcc", "diff-mpcc", "ad-mpcc"):
             r = t.get(c)
             if r is None:
                 continue
-            if r["crashed"]:
-                lines.append(f"{c} crashed at {r['crash_m']:.0f} m.")
+            if r["outcome"] != "completed":
+                lines.append(f"{c} {_ended(r)}.")
                 continue
             want = paper.ratio(paper.TABLE_I, c, "lap_s")
             faster = r["lap_ratio"] is not None and r["lap_ratio"] < 1.0
@@ -38,7 +43,7 @@ def single_surface(rows: list[dict], solvers) -> list[str]:
                          + ("" if c == "a-mpcc" else f": {'faster' if faster else 'not faster'} than MPCC") + ".")
         learned = [t[c] for c in ("diff-mpcc", "ad-mpcc") if c in t]
         if learned:
-            holds = all(not r["crashed"] and r["lap_ratio"] is not None and r["lap_ratio"] < 1.0 for r in learned)
+            holds = all(r["outcome"] == "completed" and r["lap_ratio"] is not None and r["lap_ratio"] < 1.0 for r in learned)
             lines.append("The paper's conclusion that the learned weights lap faster than the fixed ones "
                          + ("**holds** here." if holds else "**does not hold** here."))
         out.append(" ".join(lines))
@@ -49,11 +54,11 @@ def multi_surface(rows: list[dict], solvers) -> list[str]:
     out = []
     for solver in solvers:
         t = _by(rows, solver)
-        done = [c for c in paper.CONTROLLERS if c in t and not t[c]["crashed"]]
-        crashed = [f"{c} at {t[c]['crash_m']:.0f} m" for c in paper.CONTROLLERS if c in t and t[c]["crashed"]]
+        done = [c for c in paper.CONTROLLERS if c in t and t[c]["outcome"] == "completed"]
+        failed = [f"{c} {_ended(t[c])}" for c in paper.CONTROLLERS if c in t and t[c]["outcome"] != "completed"]
         same = set(done) == {"ad-mpcc"}
-        out.append(f"**Multi surface, {solver}.** Completed: {', '.join(done) or 'none'}; crashed: "
-                   f"{', '.join(crashed) or 'none'}. The paper's outcome (only AD-MPCC completes) "
+        out.append(f"**Multi surface, {solver}.** Completed: {', '.join(done) or 'none'}; did not complete: "
+                   f"{', '.join(failed) or 'none'}. The paper's outcome (only AD-MPCC completes) "
                    + ("**is reproduced**." if same else "**is not reproduced**."))
     return out
 

@@ -9,6 +9,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from ..outcome import ending, outcome
 from ..plots import draw_track
 
 PANEL_IN = 3.4
@@ -22,8 +23,8 @@ def _panel_title(track: str, runs: list[tuple[str, object, dict | None]]) -> str
     for solver, _, s in runs:
         if s is None or "error" in s:
             parts.append(f"{solver}: did not run")
-        elif s["crashed"]:
-            parts.append(f"{solver}: crash {s['crash_progress_m']:.0f} m")
+        elif outcome(s) in ("crashed", "spun"):
+            parts.append(f"{solver}: {ending(s)}")
         elif s["avg_lap_time_s"] is not None:
             parts.append(f"{solver}: {s['avg_lap_time_s']:.1f} s")
         else:

@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+from ..outcome import failure_m, outcome
 from ..report import cell as _cell
 from ..report import write_csv
 
 COLUMNS = ("track", "solver", "controller", "scenario", "scale", "laps", "completed_laps", "completed",
-           "crashed", "crash_m", "lap_s", "vx", "offset_m", "max_offset_m", "compute_median_ms",
-           "compute_p99_ms", "solver_failures", "steps", "crash_reason", "error")
+           "outcome", "failure_m", "lap_s", "vx", "offset_m", "max_offset_m", "compute_median_ms",
+           "compute_p99_ms", "solver_failures", "steps", "failure_reason", "error")
 """Columns of ``sweep.csv``: lap time ``lap_s`` (mean over the completed laps, s), ``vx`` (mean,
 m/s), ``offset_m`` / ``max_offset_m`` (mean and max |lateral offset|, m), compute time per control
-step (median and 99th percentile, ms), ``crash_m`` (progress at the crash, m), ``error`` (why a
+step (median and 99th percentile, ms), ``outcome`` (:data:`admpcc.outcome.OUTCOMES`), ``failure_m``
+(progress at the crash or where the spin began, m) and ``failure_reason``, ``error`` (why a
 race did not run)."""
 
 
@@ -22,11 +24,11 @@ def row(spec, summary: dict | None) -> dict:
         return {**base, "error": (summary or {}).get("error", "not run")}
     s, ms = summary, summary["compute_ms"]
     return {**base, "scale": s["scale"], "laps": s["laps_requested"], "completed_laps": s["completed_laps"],
-            "completed": not s["crashed"] and s["completed_laps"] >= s["laps_requested"],
-            "crashed": s["crashed"], "crash_m": s["crash_progress_m"], "lap_s": s["avg_lap_time_s"],
+            "completed": outcome(s) == "completed", "outcome": outcome(s), "failure_m": failure_m(s),
+            "lap_s": s["avg_lap_time_s"],
             "vx": s["avg_vx_mps"], "offset_m": s["avg_lateral_offset_m"], "max_offset_m": s["max_lateral_offset_m"],
             "compute_median_ms": ms["median"], "compute_p99_ms": ms["p99"], "solver_failures": s["solver_failures"],
-            "steps": s["steps"], "crash_reason": s.get("crash_reason")}
+            "steps": s["steps"], "failure_reason": s.get("failure_reason", s.get("crash_reason"))}
 
 
 def table_rows(plan, results: dict) -> list[dict]:
@@ -53,20 +55,21 @@ def markdown(rows: list[dict], title: str) -> str:
     that did not run."""
     done = ", ".join(f"{solver} {a}/{n}" for solver, (a, n) in completion(rows).items())
     lines = [f"# {title}", "", f"Completed: {done}.", "",
-             ("| track | solver | laps | crash at [m] | lap [s] | mean vx [m/s] | mean / max offset [m] | "
+             ("| track | solver | laps | ended | lap [s] | mean vx [m/s] | mean / max offset [m] | "
               "compute median / p99 [ms] | failures |"), "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         if r.get("error"):
             lines.append(f"| {r['track']} | {r['solver']} | did not run | - | - | - | - | - | - |")
             continue
-        crash = f"{r['crash_m']:.0f}" if r["crashed"] else "-"
+        crash = "-" if r["outcome"] == "completed" else \
+            f"{r['outcome']} at {r['failure_m']:.0f} m" if r["failure_m"] is not None else r["outcome"]
         lines.append(f"| {r['track']} | {r['solver']} | {r['completed_laps']}/{r['laps']} | {crash} | "
                      f"{_cell(r['lap_s'])} | {_cell(r['vx'])} | {_cell(r['offset_m'])} / {_cell(r['max_offset_m'])} | "
                      f"{_cell(r['compute_median_ms'])} / {_cell(r['compute_p99_ms'])} | {r['solver_failures']} |")
-    crashes = [r for r in rows if r.get("crashed")]
+    crashes = [r for r in rows if r.get("outcome") in ("crashed", "spun")]
     if crashes:
-        lines += ["", "## Crashes", ""]
-        lines += [f"- **{r['track']}** ({r['solver']}): {r.get('crash_reason') or 'no explanation stored'}"
+        lines += ["", "## Crashes and spins", ""]
+        lines += [f"- **{r['track']}** ({r['solver']}): {r.get('failure_reason') or 'no explanation stored'}"
                   for r in crashes]
     failed = [r for r in rows if r.get("error")]
     if failed:
