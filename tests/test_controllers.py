@@ -27,7 +27,7 @@ def _check(name: str, scenario) -> None:
     track = _track(scenario)
     c = scenario.controller
     ctrl = make_controller(name, track, scenario)
-    assert ctrl.name == name and ctrl.settings == c
+    assert ctrl.name == name and ctrl.settings == c and ctrl.deadline_s == c.deadline_s
     assert ctrl.mpcc.config == c.mpcc and ctrl.mpcc.config.dt == scenario.dt
     np.testing.assert_array_equal(ctrl.q, c.mpcc.q)
     if scenario.half_width is not None:
@@ -71,3 +71,24 @@ def test_settings_that_are_not_the_defaults_reach_the_controller():
         _check(name, s)
     none = s.with_changes({"controller.grip.mode": "none", "controller.mhe.prior": "identified"})
     assert make_controller("a-mpcc", _track(none), none).grip_map is None
+
+
+def test_the_step_deadline_is_a_share_of_the_period_or_the_scenarios():
+    from admpcc.defaults import DEADLINE_SHARE
+
+    s = load_scenario("quick")
+    assert s.controller.deadline_s == pytest.approx(DEADLINE_SHARE * s.dt)
+    assert load_scenario("quick").with_changes({"dt": 0.04}).controller.deadline_s == pytest.approx(DEADLINE_SHARE * 0.04)
+    fast = s.with_changes({"controller.deadline_ms": 12.5})
+    assert make_controller("mpcc", _track(fast), fast).deadline_s == 0.0125
+
+
+def test_late_steps_apply_the_previous_plan_and_are_counted(tmp_path):
+    from admpcc.race import run_race
+    from admpcc.runlog import read_log
+
+    s = load_scenario("quick").with_changes({"controller.deadline_ms": 1e-3, "laps": 1})
+    summary, rec, *_ = run_race(s, "mpcc", progress=False, log_path=tmp_path / "run.mcap")
+    assert summary["late_steps"] == summary["steps"] > 0 and summary["deadline_ms"] == pytest.approx(1e-3)
+    assert all(r["action"].late for r in rec.rows)
+    assert read_log(tmp_path / "run.mcap").steps["timing.late"].all()

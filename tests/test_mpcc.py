@@ -354,3 +354,22 @@ def test_eta_per_stage_equal_gives_the_same_plan_and_wet_stages_ahead_slow_it(st
     assert np.allclose(plans[0].u0, plans[1].u0, rtol=0, atol=1e-9)
     # the corner ahead is wet: the plan brakes for it (while the dry plan keeps accelerating)
     assert plans[2].x_pred[-1, 3] < plans[0].x_pred[-1, 3] - 2.0
+
+
+def test_a_plan_past_its_deadline_is_not_used(stadium, fatrop):
+    x0, y0, phi0 = stadium.pose(10.0)
+    x = np.array([x0, y0, phi0, 10.0, 0.0, 0.0, 0.0])
+    fatrop.reset(x, 10.0)
+    first = fatrop.solve(x, 10.0)
+    assert first.success and not first.late
+    planned = fatrop.plan_vector()
+    failures = fatrop.failures
+    import time
+
+    late = fatrop.solve(x, 10.0, deadline=time.perf_counter() - 1.0)  # passed before the solve
+    assert late.late and late.success and fatrop.late == 1 and fatrop.failures == failures
+    # The shifted previous plan is applied (from the measured state on): the old plan one stage on.
+    np.testing.assert_allclose(late.x_pred[1:-1, :2], first.x_pred[2:, :2], atol=1e-9)
+    assert not np.array_equal(fatrop.plan_vector(), planned)
+    on_time = fatrop.solve(x, 10.0, deadline=time.perf_counter() + 10.0)
+    assert not on_time.late and fatrop.late == 1

@@ -57,6 +57,12 @@ MHE_SINGLE = {"T": 10, "c": 0.8, "sigma": 1.0}
 MHE_MULTI = {"T": 5, "c": 0.6, "sigma": 0.2}
 """MHE settings on several surfaces (SPEC §4)."""
 
+DEADLINE_SHARE = 0.8
+"""Share of the control period a controller's step may take by default (its deadline,
+:attr:`admpcc.controllers.ControllerSettings.deadline_ms`): an answer must come within the period
+it is for, and a fifth of it is left for the input to reach the actuators and for the operating
+system's jitter."""
+
 RACE_TIMEOUT_S = 300.0
 """Default wall-clock limit per lap of a race run in its own process (s, :mod:`admpcc.runs`):
 several times what a lap of the paper track takes with IPOPT on a 2-core machine; raise it for

@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
@@ -96,6 +97,8 @@ def summarize(scenario: Scenario, controller_name: str, sim: Sim, surface: Surfa
         "compute_ms": {"mean": stat(np.mean), "median": stat(np.median),
                        "p99": stat(lambda a: np.percentile(a, 99)), "max": stat(np.max)},
         "solver_failures": int(sum(not r["action"].solver_ok for r in rows)),
+        "late_steps": int(sum(r["action"].late for r in rows)),
+        "deadline_ms": 1e3 * scenario.controller.deadline_s,
         "counts": _counts(rows),
         "steps": len(rows),
         "surface_zones": zones,
@@ -113,7 +116,8 @@ def _counts(rows) -> dict:
 
 
 def run_race(scenario: Scenario, controller_name: str = "mpcc", *, progress: bool = True,
-             params: VehicleParams | None = None, on_step=None, log_path=None, controller_factory=None):
+             params: VehicleParams | None = None, on_step=None, log_path=None, controller_factory=None,
+             realtime: bool = False):
     """Runs one race; returns ``(summary, recorder, sim, surface, track)``.
 
     ``controller_factory(track)``: builds the :class:`admpcc.controllers.Controller` for the
@@ -122,6 +126,10 @@ def run_race(scenario: Scenario, controller_name: str = "mpcc", *, progress: boo
     ``on_step(row)`` is called after every control step. With ``log_path`` the race is streamed
     to that MCAP file (:mod:`admpcc.runlog`); the controller times itself inside ``act``, so
     logging never counts as compute time.
+
+    ``realtime``: the plant runs against the wall clock, one control period per ``dt`` of wall
+    time (the loop waits for the next period; a step that overruns its period delays the next,
+    counted in the summary's ``overruns``), as on a car.
     """
     params = params or VehicleParams()
     track = Track.from_csv(resolve_track(scenario.track), scale=scenario.scale)
@@ -136,8 +144,10 @@ def run_race(scenario: Scenario, controller_name: str = "mpcc", *, progress: boo
     rec = RaceRecorder()
     log = None if log_path is None else _open_log(log_path, scenario, controller_name, track, surface, params)
     try:
-        spin = _drive(scenario, controller, sim, rec, f"{controller_name} on {scenario.name}", progress, on_step, log)
+        spin, overruns = _drive(scenario, controller, sim, rec, f"{controller_name} on {scenario.name}", progress,
+                                on_step, log, realtime)
         summary = summarize(scenario, controller_name, sim, surface, rec, params, spin)
+        summary.update(realtime=realtime, overruns=overruns if realtime else None)
         weights = getattr(controller, "weights", None)  # the learned controllers' PaIML
         if weights is not None:
             summary["paiml_model"] = weights.model.label
@@ -158,9 +168,10 @@ def _open_log(path, scenario: Scenario, controller_name: str, track, surface, pa
 
 
 def _drive(scenario: Scenario, controller, sim: Sim, rec: RaceRecorder, desc: str, progress: bool,
-           on_step, log) -> SpinWatch:
+           on_step, log, realtime: bool = False) -> tuple[SpinWatch, int]:
     """The closed loop: observe, act, step the plant, record (and log) until done, crashed or
-    spun; the spin watch, which says whether it spun and where."""
+    spun; the spin watch, which says whether it spun and where, and (``realtime``) the periods
+    that ran over their ``dt`` of wall time."""
     u_prev = np.zeros(2)
     obs = Observation(0.0, sim.state, sim.theta, sim.progress, 0, u_prev)
     controller.reset(obs)
@@ -169,6 +180,7 @@ def _drive(scenario: Scenario, controller, sim: Sim, rec: RaceRecorder, desc: st
     bar = _progress_bar(total, desc, progress)
     grip = getattr(controller, "grip_map", None)
     spin = SpinWatch(sim.track, scenario.dt)
+    tick, overruns = time.perf_counter(), 0
     for _ in range(max_steps):
         action = controller.act(obs)
         mu_true, eta_true = sim.mu, sim.eta
@@ -185,10 +197,17 @@ def _drive(scenario: Scenario, controller, sim: Sim, rec: RaceRecorder, desc: st
         if info["crashed"] or spun or info["laps"] >= scenario.laps:
             break
         obs = Observation(sim.time, info["state"], info["theta"], info["progress"], info["laps"], info["applied"])
+        if realtime:
+            tick += scenario.dt
+            wait = tick - time.perf_counter()
+            if wait > 0:
+                time.sleep(wait)
+            else:
+                overruns, tick = overruns + 1, time.perf_counter()
     if log is not None and grip is not None and not (rec.rows and rec.rows[-1]["info"]["lap_completed"]):
         log.write_grip(grip)  # where the race ended off the line
     bar.close()
-    return spin
+    return spin, overruns
 
 
 def _progress_bar(total: float, desc: str, enabled: bool):
@@ -220,6 +239,7 @@ def format_summary(s: dict) -> str:
         f"compute [ms]      mean {num(s['compute_ms']['mean'], '{:.2f}')}, median {num(s['compute_ms']['median'], '{:.2f}')}, "
         f"p99 {num(s['compute_ms']['p99'], '{:.2f}')}, max {num(s['compute_ms']['max'], '{:.2f}')}",
         f"solver failures   {s['solver_failures']} of {s['steps']} steps",
+        f"late steps        {s['late_steps']} of {s['steps']} (deadline {s['deadline_ms']:.0f} ms)",
     ]
     if s.get("failure_reason"):
         lines += textwrap.wrap(s["failure_reason"], 100, initial_indent=f"{_REASON[s['outcome']]:<18}",

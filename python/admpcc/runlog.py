@@ -82,6 +82,8 @@ STEP_SCHEMAS: dict[str, tuple[str, dict]] = {
         **_flags(("lap_completed", "crashed"))["properties"]}}),
     "/timing": ("admpcc.Timing", {"type": "object", "description": "ms per part of the controller's step",
                                   "properties": {"total": {"type": "number"}, "solver_ok": {"type": "boolean"},
+                                                 "late": {"type": "boolean",
+                                                          "description": "the plan came after the deadline"},
                                                  "status": {"type": "string"}},
                                   "additionalProperties": {"type": "number"}}),
 }
@@ -247,7 +249,7 @@ def step_messages(row: dict, params: VehicleParams | None = None) -> dict[str, d
                       "lateral_offset": float(info["lateral_offset"]), "lap": int(info["laps"]),
                       "lap_completed": bool(info["lap_completed"]), "crashed": bool(info["crashed"])},
         "/timing": {**{k: float(v) for k, v in a.timings_ms.items()}, "solver_ok": bool(a.solver_ok),
-                    "status": str(a.status)},
+                    "late": bool(a.late), "status": str(a.status)},
     }
 
 

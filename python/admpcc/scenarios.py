@@ -149,11 +149,13 @@ class Scenario:
 
     def to_dict(self) -> dict:
         """The scenario as the document :func:`parse_scenario` reads, every setting written out
-        (JSON-ready; None where a field is unset): what labels, models and studies record."""
+        (JSON-ready; None where a field is unset; the MPCC's stage length is ``dt``): what labels,
+        models and studies record."""
+        controller = check.to_dict(self.controller)
+        del controller["mpcc"]["dt"]  # the scenario's dt, written once
         return {"name": self.name, "description": self.description, "track": self.track, "scale": self.scale,
                 "half_width": self.half_width, "vx0": self.vx0, "laps": self.laps, "dt": self.dt,
-                "surface": {"mu": self.mu, "zones": [z.to_dict() for z in self.zones]},
-                "controller": check.to_dict(self.controller)}
+                "surface": {"mu": self.mu, "zones": [z.to_dict() for z in self.zones]}, "controller": controller}
 
     @classmethod
     def from_dict(cls, doc: dict, source: str = "a scenario dict") -> Scenario:

@@ -35,8 +35,9 @@ class Observation:
 class Action:
     """``u`` for the plant; ``eta`` and ``q`` the controller used; ``plan_xy`` and ``ref_xy`` its
     predicted and reference paths; ``timings_ms`` each part of the step; ``solver_ok`` False when
-    the MPCC failed and the shifted previous plan was used; ``counts`` events of the step that the
-    race summary adds up (e.g. ``paiml_clamped``)."""
+    the MPCC failed and the shifted previous plan was used; ``late`` True when the plan came after
+    the step's deadline and the shifted previous plan was used instead; ``counts`` events of the
+    step that the race summary adds up (e.g. ``paiml_clamped``)."""
 
     u: np.ndarray
     eta: np.ndarray
@@ -47,6 +48,7 @@ class Action:
     status: str
     timings_ms: dict[str, float] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
+    late: bool = False
 
 
 class Controller(Protocol):
@@ -86,6 +88,7 @@ class MPCCLoop:
         self.q = np.asarray(self.settings.mpcc.q, dtype=float)
         ref = ReferencePath.from_export(track.export(), half_width=half_width)
         self.mpcc = MPCC(ref, self.settings.mpcc, self.params)
+        self.deadline_s = self.settings.deadline_s
 
     @property
     def failures(self) -> int:
@@ -99,13 +102,14 @@ class MPCCLoop:
         """The MPCC at ``obs`` with ``eta`` (as :meth:`admpcc.mpcc.MPCC.solve` takes it) and ``q``,
         as the step's :class:`Action`; ``started`` is when the step began (``time.perf_counter``),
         ``timings_ms`` its parts so far, ``eta_here`` the ``eta`` at the car that the action
-        reports (default: ``eta`` itself)."""
+        reports (default: ``eta`` itself). The step's deadline (``settings.deadline_s``) counts
+        from ``started``."""
         t0 = time.perf_counter()
-        res = self.mpcc.solve(obs.state, obs.theta, q, eta)
+        res = self.mpcc.solve(obs.state, obs.theta, q, eta, deadline=started + self.deadline_s)
         t1 = time.perf_counter()
         timings = {**timings_ms, "mpcc": 1e3 * (t1 - t0), "total": 1e3 * (t1 - started)}
         used = eta if eta_here is None else eta_here
         return Action(u=res.u0, eta=np.asarray(used, dtype=float), q=np.asarray(q, dtype=float),
                       plan_xy=res.x_pred[:, :2], ref_xy=res.ref_xy, solver_ok=res.success, status=res.status,
-                      timings_ms=timings, counts=counts or {})
+                      timings_ms=timings, counts=counts or {}, late=res.late)
 

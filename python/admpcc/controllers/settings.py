@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from .. import settings as check
+from ..defaults import DEADLINE_SHARE
 from ..estimation.settings import MHEConfig
 from ..grip.map import GripSettings
 from ..mpcc.settings import MPCCConfig
@@ -35,12 +36,24 @@ class ControllerSettings:
     mu: float | None = None
     """The peak friction whose ``eta(mu)`` the fixed-``eta`` controllers (``mpcc``,
     ``diff-mpcc``) plan with; None: SPEC's ``eta_gt`` (mu 1.2), the paper's choice."""
+    deadline_ms: float | None = None
+    """Wall time a control step may take, ms, everything the controller does (MHE, PaIML, MPCC):
+    a plan that comes later is not used, and the step applies the shifted previous plan instead
+    (as after a failed solve), counted as late. None: :data:`admpcc.defaults.DEADLINE_SHARE` of
+    the control period (40 ms at 50 ms); a very large value turns it off (a run then does not
+    depend on the machine's speed)."""
+
+    @property
+    def deadline_s(self) -> float:
+        """The step's deadline, s (:attr:`deadline_ms`)."""
+        return DEADLINE_SHARE * self.mpcc.dt if self.deadline_ms is None else self.deadline_ms / 1e3
 
     def __post_init__(self):
         for name, kind in (("mpcc", MPCCConfig), ("mhe", MHEConfig), ("grip", GripSettings),
                            ("paiml", PaimlSettings)):
             if not isinstance(getattr(self, name), kind):
                 raise check.SettingsError(name, f"must be a {kind.__name__}, got {getattr(self, name)!r}")
-        check.check_fields(self, {"mu": check.optional(check.friction)})
+        check.check_fields(self, {"mu": check.optional(check.friction),
+                                  "deadline_ms": check.optional(check.positive)})
         if self.mhe.prior == "map" and self.grip.mode != "map":
             raise check.SettingsError("mhe.prior", "'map' needs grip.mode = \"map\"")

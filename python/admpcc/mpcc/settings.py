@@ -83,6 +83,10 @@ class MPCCConfig:
     compiled library)."""
     max_iter: int = 100
     """Iteration limit of a solve."""
+    max_wall_time: float | None = None
+    """IPOPT's own limit on the wall time of one solve, s (None: none; FATROP has no such
+    option). The controller's deadline (:attr:`admpcc.controllers.ControllerSettings.deadline_ms`)
+    discards a late plan whatever the solver; this one also stops IPOPT early."""
     tol: float = 1e-3
     """Solver tolerance on the scaled problem (1e-4 gives the same laps with more iterations)."""
     cost_scale: float = 1e-3
@@ -100,7 +104,7 @@ class MPCCConfig:
             "tube": maybe_positive, "speed_rows": check.flag, "profile_factor": check.share,
             "terminal_lookahead": check.non_negative, "edge_slack": slack, "speed_slack": slack,
             "tyre_slack": slack, "slip_factor": check.positive, "compiled": check.flag,
-            "max_iter": check.integer(), "tol": check.positive, "cost_scale": check.positive,
+            "max_iter": check.integer(), "max_wall_time": maybe_positive, "tol": check.positive, "cost_scale": check.positive,
         })
         if not isinstance(self.line_settings, LineSettings):
             raise check.SettingsError("line_settings", f"must be a LineSettings, got {self.line_settings!r}")

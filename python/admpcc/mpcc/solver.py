@@ -75,7 +75,9 @@ Choices the paper leaves open (all in :class:`admpcc.mpcc.MPCCConfig`):
   ``theta``, evaluated at each stage's ``theta_bar`` and along the lap for the envelope.
 * Failure: a solve that does not report success, or returns non-finite values, is replaced by the
   previous plan shifted by one stage and counted in ``failures``; the returned input is always
-  finite and within the limits.
+  finite and within the limits. A solve that ends after its ``deadline`` (:meth:`MPCC.solve`) is
+  treated the same way, since its answer came too late to be applied, and counted in ``late``;
+  IPOPT also stops itself after ``MPCCConfig.max_wall_time`` (FATROP has no such limit).
 """
 
 from __future__ import annotations
@@ -116,6 +118,7 @@ class MPCCResult:
     iterations: int
     success: bool
     failures: int
+    late: bool = False
 
 
 @dataclass
@@ -144,6 +147,7 @@ class MPCC:
         self._stage_starts = np.arange(config.T_h + 1) * (NZ + NW)  # in the packed variables
         self._build()
         self.failures = 0
+        self.late = 0
         self._plan: _Plan | None = None
         self._multipliers = None  # (lam_x, lam_g) of the last successful solve
         self._fresh = False  # True while the plan is reset's guess, not yet shifted
@@ -171,6 +175,8 @@ class MPCC:
         elif c.solver == "ipopt":
             opts["ipopt"] = {"print_level": 0, "sb": "yes", "max_iter": c.max_iter,
                              "tol": c.tol, "linear_solver": "mumps"}
+            if c.max_wall_time is not None:
+                opts["ipopt"]["max_wall_time"] = c.max_wall_time
         else:
             raise ValueError(f"unknown solver {c.solver!r}")
         solver = ca.nlpsol("mpcc", c.solver, self._nlp, {**opts, "expand": not c.compiled})
@@ -227,7 +233,7 @@ class MPCC:
     def reset(self, x0, theta0: float) -> None:
         """Forget the previous plan; start from a coasting roll-out of ``x0`` along the line."""
         self._seed(x0, theta0)
-        self.failures = 0
+        self.failures = self.late = 0
 
     def _seed(self, x0, theta0: float) -> None:
         c, n = self.config, self.config.T_h
@@ -309,13 +315,15 @@ class MPCC:
         return p
 
     # -- solve --------------------------------------------------------------------------------
-    def solve(self, x0, theta0: float, q=None, eta=None) -> MPCCResult:
+    def solve(self, x0, theta0: float, q=None, eta=None, deadline: float | None = None) -> MPCCResult:
         """Plan from state ``x0`` at progress ``theta0``; ``q`` and ``eta`` default to SPEC's.
 
         ``eta``: one (7,) for every stage, or a function of ``theta`` (an array of centre-line
         positions in ``[0, length)``) giving one ``eta`` per position (``(n, 7)``): each stage is
         then planned with the ``eta`` where it is, and the viability envelope with the ``eta``
-        of every point of the lap (a friction map, :mod:`admpcc.grip`)."""
+        of every point of the lap (a friction map, :mod:`admpcc.grip`). ``deadline``: the
+        ``time.perf_counter()`` by which the plan must exist; one that comes later is replaced
+        by the shifted previous plan (``late`` in the result, counted in :attr:`late`)."""
         t_start = time.perf_counter()
         c, m = self.config, self.params.m
         q = np.asarray(c.q if q is None else q, dtype=float)
@@ -348,11 +356,14 @@ class MPCC:
         else:  # a NaN measurement or estimate: not worth a solver call
             stats, sol_x = {"return_status": "non-finite parameters"}, np.full(1, np.nan)
         success = bool(stats.get("success", False)) and bool(np.all(np.isfinite(sol_x)))
-        if success:
+        late = deadline is not None and time.perf_counter() > deadline
+        if success and not late:
             self._plan, self._misses = self._unpack(sol_x), 0
             self._multipliers = (self._res["lam_x"].copy(), self._res["lam_g"].copy())
         else:
-            self.failures, self._misses = self.failures + 1, self._misses + 1
+            self.failures += not success
+            self.late += late
+            self._misses += 1
             self._plan, self._multipliers = guess, None  # the shifted previous plan
         plan, lim = self._plan, self.limits
         u0 = np.array([_clamp(plan.w[0, 0], lim["ddelta_max"]),
@@ -362,7 +373,7 @@ class MPCC:
             theta_pred=plan.z[:, NX].copy(), ref_xy=ref_xy,
             status=str(stats.get("return_status", "unknown")),
             solve_time_s=time.perf_counter() - t_start,
-            iterations=int(stats.get("iter_count", -1)), success=success, failures=self.failures)
+            iterations=int(stats.get("iter_count", -1)), success=success, failures=self.failures, late=late)
 
     def _pack(self, plan: _Plan) -> np.ndarray:
         n = self.config.T_h
