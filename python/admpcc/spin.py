@@ -36,6 +36,8 @@ a spin."""
 SPIN_BACK_M = 10.0
 """Metres of progress lost below the furthest reached that mean driving the wrong way (more than
 the few centimetres a car sliding sideways loses)."""
+SLIDE_DEG = 30.0
+"""The sentence times the turn from the last step with the heading within this of the track's."""
 
 
 def heading_error(track, state, theta: float) -> float:
@@ -66,7 +68,9 @@ class SpinWatch:
 
 @dataclass(frozen=True)
 class SpinAnalysis:
-    """The facts :meth:`sentence` is written from (metres, m/s, degrees, seconds)."""
+    """The facts :meth:`sentence` is written from (metres, m/s, degrees, seconds): where the spin
+    began, the speed where the car last pointed along the track (within :data:`SLIDE_DEG`) and at
+    the end, the largest heading off the track and the time since then."""
 
     progress_m: float
     theta_m: float
@@ -84,8 +88,8 @@ class SpinAnalysis:
         where = f"spun at {self.progress_m:.0f} m"
         if self.lap > 0:
             where += f" (lap {self.lap + 1}, {self.theta_m:.0f} m into it)"
-        parts = [f"{where}: from {self.speed_before:.1f} m/s it turned {self.heading_max_deg:.0f} deg against "
-                 f"the track within {self.seconds:.1f} s, ending at {self.speed_end:.1f} m/s"]
+        parts = [f"{where}: at {self.speed_before:.1f} m/s it turned {self.heading_max_deg:.0f} deg against "
+                 f"the track in {self.seconds:.1f} s, ending at {self.speed_end:.1f} m/s"]
         if self.mu_road is not None and self.mu_believed is not None:
             parts.append(f"road mu {self.mu_road:.2f}, believed {self.mu_believed:.2f}")
         t = self.tyres
@@ -106,7 +110,9 @@ def analyse_spin(steps: CrashSteps, start: int, track, params=None) -> SpinAnaly
     params = params or VehicleParams()
     end = steps.states.shape[0] - 1
     i0 = max(0, start - round(WINDOW_S / steps.dt))
-    heading = np.array([abs(heading_error(track, steps.states[i], steps.theta[i])) for i in range(start, end + 1)])
+    heading = np.array([abs(heading_error(track, steps.states[i], steps.theta[i])) for i in range(i0, end + 1)])
+    aligned = np.nonzero(heading < math.radians(SLIDE_DEG))[0]
+    slide = i0 + (int(aligned[-1]) if aligned.size else 0)  # the last step still along the track
     lap_shift = float(steps.theta[start] - steps.progress[start])
     length = track.length
     p = float(steps.progress[start])
@@ -117,8 +123,8 @@ def analyse_spin(steps: CrashSteps, start: int, track, params=None) -> SpinAnaly
         mu_believed = float(min(steps.eta_used[start][0], steps.eta_used[start][3]))
     return SpinAnalysis(
         progress_m=p, theta_m=float(np.mod(p + lap_shift, length)), lap=int((p + lap_shift) // length),
-        speed_before=float(np.max(steps.states[i0:start + 1, 3])), speed_end=float(steps.states[end, 3]),
-        heading_max_deg=float(np.degrees(heading.max())), seconds=float((end - start) * steps.dt),
+        speed_before=float(steps.states[slide, 3]), speed_end=float(steps.states[end, 3]),
+        heading_max_deg=float(np.degrees(heading.max())), seconds=float((end - slide) * steps.dt),
         mu_road=mu_road, mu_believed=mu_believed, tyres=tyre_findings(steps, slice(i0, end + 1), params),
         window_s=float((start - i0) * steps.dt))
 
