@@ -15,16 +15,23 @@ ETA = eta_from_mu(1.2)
 H = 15
 
 
-@pytest.fixture(scope="module")
-def diff(oschersleben):
-    ref = ReferencePath.from_export(oschersleben.export(), half_width=4.0)
-    return DiffMPCC(MPCC(ref, MPCCConfig()), oschersleben)
+@pytest.fixture(scope="module", params=["kart", pytest.param("Oschersleben", marks=pytest.mark.needs_track)])
+def circuit(request, kart):
+    """The project's own kart track (every clone has it) and the paper's circuit where present."""
+    return kart if request.param == "kart" else request.getfixturevalue("oschersleben")
 
 
 @pytest.fixture(scope="module")
-def state(oschersleben, diff):
-    """A state 3 s into the paper scenario (the first corner), from the plain MPCC."""
-    sim = Sim(oschersleben, SurfaceMap(1.2), x0=oschersleben.start_state(0.0, 10.0), theta0=0.0,
+def diff(circuit):
+    ref = ReferencePath.from_export(circuit.export(), half_width=4.0)
+    return DiffMPCC(MPCC(ref, MPCCConfig()), circuit)
+
+
+@pytest.fixture(scope="module")
+def state(circuit, diff):
+    """A state 3 s into a lap from 10 m/s at mu 1.2 (on Oschersleben, its first corner), from the
+    plain MPCC."""
+    sim = Sim(circuit, SurfaceMap(1.2), x0=circuit.start_state(0.0, 10.0), theta0=0.0,
               half_width=4.0)
     x, theta = sim.state, sim.theta
     diff.mpcc.reset(x, theta)
@@ -34,15 +41,15 @@ def state(oschersleben, diff):
     return x, theta
 
 
-def test_stage_cost_derivatives(oschersleben):
+def test_stage_cost_derivatives(circuit):
     x, theta, v = np.array([10.0, 2.0, 0.3, 12.0, 0.1, 0.2, 0.05]), 37.0, 11.0
-    xc, yc, *_ = oschersleben.point(theta)
+    xc, yc, *_ = circuit.point(theta)
     x[:2] = [xc + 1.3, yc - 0.7]
-    _, dl_dx, dl_dth, dl_dv = stage_cost(oschersleben, x, theta, v)
+    _, dl_dx, dl_dth, dl_dv = stage_cost(circuit, x, theta, v)
     h = 1e-6
 
-    def loss(dx=np.zeros(7), dth=0.0):
-        return stage_cost(oschersleben, x + dx, theta + dth, v)[0]
+    def loss(dx=np.zeros(7), dth=0.0):  # without -400 v, which would swamp the differences' digits
+        return stage_cost(circuit, x + dx, theta + dth, 0.0)[0]
 
     for k in (0, 1):
         e = h * np.eye(7)[k]

@@ -1,6 +1,7 @@
 """Labels at scale (admpcc.labels): serial and Dask agree, runs resume after SIGKILL, a killed
 worker costs nothing, bad input is refused before anything is written, SLURM job scripts."""
 
+import dataclasses
 import json
 import os
 import signal
@@ -55,12 +56,30 @@ def _assert_same(a: dict, b: dict) -> None:
 def test_rows_are_complete_and_validated(serial, serial_set):
     assert len(serial) >= 8 and all(r["status"] == "ok" for r in serial.values())
     for r in serial.values():
-        assert r["q_v"] > 0 and r["l_best"] <= r["l_first"]
+        assert r["q_v"] > 0
+        # An accepted candidate lowered the loss; without one, the best is the first rollout's.
+        assert r["l_best"] < r["l_first"] if r["accepted"] > 0 else r["l_best"] == r["l_first"]
         assert r["val_q_progress_2H"] > r["val_q_progress_H"] > 0 and r["val_q0_progress_2H"] > 0
         assert r["f_vx"] == r["vx"] and r["f_theta"] == r["theta"]
     summary = info(serial_set)
     assert summary["complete"] and summary["rows"] == len(serial) and summary["failed"] == 0
     assert summary["mu"] == [0.8, 1.2]
+
+
+def test_a_labels_first_loss_is_the_closed_loop_cost_of_q0(states, serial):
+    """Recomputed apart from the label pipeline: the first rollout at Q0 from the label's state,
+    with the label's MPCC, gives the row's l_first."""
+    from admpcc.defaults import Q0
+    from admpcc.labels.pipeline import prepare
+    from admpcc.labels.task import _diff_mpcc
+
+    _, _, problem, _ = prepare(states, SMALL)
+    diff = _diff_mpcc(problem, dataclasses.asdict(SMALL))
+    for r in list(serial.values())[:3]:
+        x = np.array([r[n] for n in ("X", "Y", "phi", "vx", "vy", "r", "delta")])
+        eta = np.array([r[f"eta_{n}"] for n in ("Dr", "Cr", "Br", "Df", "Cf", "Bf", "Ca")])
+        loss = diff.rollout(x, r["theta"], eta, Q0, H=SMALL.H, gradient=False, tol=SMALL.tol).loss
+        assert loss == pytest.approx(r["l_first"], rel=1e-9)
 
 
 def test_serial_and_local_cluster_give_the_same_rows(states, serial, tmp_path):

@@ -77,16 +77,42 @@ def test_missing_model_is_a_clear_error(tmp_path):
 def test_learned_controllers_drive_a_short_race(model_dir, controller):
     from admpcc import load_scenario, run_race
 
-    s = load_scenario("quick")
-    # IPOPT, the reference: with FATROP, the default since issue 24, diff-mpcc has 1 failed
-    # solve (a fallback to the shifted plan) on this lap.
-    s = s.with_changes({"controller.paiml.model": str(model_dir), "controller.mpcc.solver": "ipopt"})
+    s = load_scenario("quick").with_changes({"controller.paiml.model": str(model_dir)})
     summary, rec, *_ = run_race(s, controller, progress=False)
-    assert summary["completed_laps"] == 1 and not summary["crashed"] and summary["solver_failures"] == 0
+    assert summary["completed_laps"] == 1 and summary["outcome"] == "completed"
+    assert summary["solver_failures"] <= 2  # the default solver, FATROP, falls back now and then
     assert summary["controller"] == controller and "paiml_clamped" in summary["counts"]
     assert all("paiml" in r["action"].timings_ms for r in rec.rows)
     qs = np.array([r["action"].q for r in rec.rows])
     assert np.ptp(qs, axis=0).max() > 0  # q follows the state
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", ["diff-mpcc", "ad-mpcc"])
+def test_the_shipped_model_steers_the_default_mpcc(controller):
+    """With the defaults (FATROP, the model the track gets): the lap is driven, and every step's
+    q is the shipped model's prediction at the state and eta the controller saw then."""
+    from admpcc import load_scenario, run_race
+    from admpcc.paiml import ANY_TRACK_MODEL, model_for_track
+
+    summary, rec, *_ = run_race(load_scenario("quick"), controller, progress=False)
+    assert summary["outcome"] == "completed" and summary["solver_failures"] <= 5
+    assert summary["paiml_model"] == PaIMLModel.load(ANY_TRACK_MODEL).label  # kart is not the paper's track
+    model = model_for_track(None, ANY_TRACK_MODEL)
+    online = WeightPredictor(model, ref=_kart_ref())
+    for r in rec.rows[::25]:
+        obs, action = r["obs"], r["action"]
+        q, _ = model.predict(online.features(obs.state, obs.theta, action.eta))
+        np.testing.assert_allclose(action.q, q, rtol=1e-12)
+    assert summary["counts"]["paiml_clamped"] < summary["steps"]
+
+
+def _kart_ref():
+    from admpcc import Track
+    from admpcc.model import ReferencePath
+    from admpcc.tracks import resolve_track
+
+    return ReferencePath.from_export(Track.from_csv(resolve_track("kart")).export())
 
 
 def _ref(export):

@@ -50,6 +50,35 @@ def test_tables_have_the_expected_columns_and_the_races_numbers(report):
     assert "table1-fatrop-trajectories.png" in text and (out / "table1-fatrop-trajectories.png").is_file()
 
 
+def test_ratios_and_analysis_follow_from_the_summaries(report):
+    """Table I's ratios are each race's lap time and offset over the MPCC's of the same solver,
+    and the analysis's verdicts are the ones those numbers give."""
+    out, path = report
+    text = path.read_text()
+    summaries = {c: json.loads((out / "runs" / f"I-fatrop-{c}" / "summary.json").read_text())
+                 for c in ("mpcc", "ad-mpcc")}
+    base = summaries["mpcc"]
+    rows = {r["controller"]: r for r in _csv(out / "table1.csv")}
+    for c, s in summaries.items():
+        if s["outcome"] == "completed" and base["outcome"] == "completed":
+            assert float(rows[c]["lap_ratio"]) == pytest.approx(s["avg_lap_time_s"] / base["avg_lap_time_s"], rel=1e-12)
+            assert float(rows[c]["offset_ratio"]) == pytest.approx(
+                s["avg_lateral_offset_m"] / base["avg_lateral_offset_m"], rel=1e-12)
+        else:
+            assert rows[c]["lap_ratio"] == ""
+    learned = summaries["ad-mpcc"]
+    faster = learned["outcome"] == "completed" and learned["avg_lap_time_s"] < base["avg_lap_time_s"]
+    assert ("**holds** here." if faster else "**does not hold** here.") in text
+    if learned["outcome"] == "completed":
+        assert f"ad-mpcc: lap / MPCC {float(rows['ad-mpcc']['lap_ratio']):.3f}" in text
+    multi = {c: json.loads((out / "runs" / f"II-fatrop-{c}" / "summary.json").read_text()) for c in ("mpcc", "ad-mpcc")}
+    done = [c for c in ("mpcc", "ad-mpcc") if multi[c]["outcome"] == "completed"]
+    assert f"Completed: {', '.join(done) or 'none'};" in text
+    assert ("**is reproduced**" if done == ["ad-mpcc"] else "**is not reproduced**") in text
+    for row in _csv(out / "robustness.csv"):
+        assert float(row["completion_rate"]) == int(row["completed"]) / int(row["variants"])
+
+
 def test_a_second_run_reuses_the_finished_races(report):
     out, path = report
     before = {p: p.stat().st_mtime_ns for p in (out / "runs").glob("*/summary.json")}

@@ -1,6 +1,8 @@
-"""ADMPCC_SIMD: each path this CPU runs gives the default path's results (the batch plant bit for
-bit, the MPCC's stage derivatives and a short closed loop to rounding), and a value that cannot
-be used is a clear error. The path is fixed per process, so each runs in a subprocess."""
+"""ADMPCC_SIMD: each vector path this CPU runs, and the default one, gives the scalar path's
+results (the batch plant bit for bit, the MPCC's stage derivatives and a short closed loop to
+rounding), and a value that cannot be used is a clear error. The path is fixed per process, so
+each runs in a subprocess, the reference forced to ``scalar`` so that no case compares a path
+with itself."""
 
 import json
 import os
@@ -64,22 +66,25 @@ def _run(simd: str | None, code: str = _SCRIPT) -> subprocess.CompletedProcess:
 
 
 @pytest.fixture(scope="module")
-def default_path():
-    done = _run(None)
+def scalar_path():
+    done = _run("scalar")
     assert done.returncode == 0, done.stderr[-3000:]
     return json.loads(done.stdout)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("simd", ["avx512", "avx2", "scalar"])
-def test_every_path_gives_the_default_paths_results(default_path, simd):
-    if simd not in _sim.simd_paths():
+@pytest.mark.parametrize("simd", ["avx512", "avx2", None])
+def test_every_vector_path_gives_the_scalar_paths_results(scalar_path, simd):
+    if simd is not None and simd not in _sim.simd_paths():
         pytest.skip(f"this CPU cannot run {simd}")
+    if simd is None and _sim.simd_paths()[0] == "scalar":
+        pytest.skip("this CPU's default path is the scalar one itself")
     done = _run(simd)
     assert done.returncode == 0, done.stderr[-3000:]
-    ours, want = json.loads(done.stdout), default_path
-    assert ours["simd"] == simd and ours["lanes"] == {"avx512": 8, "avx2": 4, "scalar": 2}[simd]
-    assert want["simd"] == _sim.simd_paths()[0]
+    ours, want = json.loads(done.stdout), scalar_path
+    expected = simd or _sim.simd_paths()[0]  # unset: the best path the CPU runs
+    assert ours["simd"] == expected != "scalar" and ours["lanes"] == {"avx512": 8, "avx2": 4}[expected]
+    assert want["simd"] == "scalar" and want["lanes"] == 2
     assert ours["states"] == want["states"]  # the Rust core never contracts to FMA: same bits
     for a, b in zip(ours["derivatives"], want["derivatives"]):
         a, b = np.array(a), np.array(b)

@@ -13,16 +13,22 @@ ETA = eta_from_mu(1.2)
 Q = np.array([1.0, 1000.0, 250.0])
 
 
-@pytest.fixture(scope="module")
-def ref(oschersleben):
-    return ReferencePath.from_export(oschersleben.export(), half_width=4.0)
+@pytest.fixture(scope="module", params=["kart", pytest.param("Oschersleben", marks=pytest.mark.needs_track)])
+def circuit(request, kart):
+    """The project's own kart track (every clone has it) and the paper's circuit where present."""
+    return kart if request.param == "kart" else request.getfixturevalue("oschersleben")
 
 
 @pytest.fixture(scope="module")
-def state(oschersleben, ref):
-    """A state 2 s into the paper scenario, driven by the plain MPCC on the Rust plant."""
+def ref(circuit):
+    return ReferencePath.from_export(circuit.export(), half_width=4.0)
+
+
+@pytest.fixture(scope="module")
+def state(circuit, ref):
+    """A state 2 s into a lap from 10 m/s at mu 1.2, driven by the plain MPCC on the Rust plant."""
     mpcc = MPCC(ref, MPCCConfig())
-    sim = Sim(oschersleben, SurfaceMap(1.2), x0=oschersleben.start_state(0.0, 10.0), theta0=0.0,
+    sim = Sim(circuit, SurfaceMap(1.2), x0=circuit.start_state(0.0, 10.0), theta0=0.0,
               half_width=4.0)
     x, theta = sim.state, sim.theta
     mpcc.reset(x, theta)

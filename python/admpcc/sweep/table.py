@@ -8,10 +8,10 @@ from ..report import write_csv
 
 COLUMNS = ("track", "solver", "controller", "scenario", "scale", "laps", "completed_laps", "completed",
            "outcome", "failure_m", "lap_s", "vx", "offset_m", "max_offset_m", "compute_median_ms",
-           "compute_p99_ms", "solver_failures", "steps", "failure_reason", "error")
+           "compute_p99_ms", "late_steps", "solver_failures", "steps", "failure_reason", "error")
 """Columns of ``sweep.csv``: lap time ``lap_s`` (mean over the completed laps, s), ``vx`` (mean,
 m/s), ``offset_m`` / ``max_offset_m`` (mean and max |lateral offset|, m), compute time per control
-step (median and 99th percentile, ms), ``outcome`` (:data:`admpcc.outcome.OUTCOMES`), ``failure_m``
+step (median and 99th percentile, ms), ``late_steps`` (steps past the deadline), ``outcome`` (:data:`admpcc.outcome.OUTCOMES`), ``failure_m``
 (progress at the crash or where the spin began, m) and ``failure_reason``, ``error`` (why a
 race did not run)."""
 
@@ -27,7 +27,8 @@ def row(spec, summary: dict | None) -> dict:
             "completed": outcome(s) == "completed", "outcome": outcome(s), "failure_m": failure_m(s),
             "lap_s": s["avg_lap_time_s"],
             "vx": s["avg_vx_mps"], "offset_m": s["avg_lateral_offset_m"], "max_offset_m": s["max_lateral_offset_m"],
-            "compute_median_ms": ms["median"], "compute_p99_ms": ms["p99"], "solver_failures": s["solver_failures"],
+            "compute_median_ms": ms["median"], "compute_p99_ms": ms["p99"], "late_steps": s.get("late_steps"),
+            "solver_failures": s["solver_failures"],
             "steps": s["steps"], "failure_reason": s.get("failure_reason", s.get("crash_reason"))}
 
 
