@@ -13,6 +13,7 @@ import json
 import sys
 from pathlib import Path
 
+from . import cli_args as arg
 from .defaults import GRIPS, MHE_PRIORS
 
 
@@ -24,9 +25,13 @@ def _cmd_bench(args) -> int:
     except ValueError as e:
         print(f"admpcc bench: {e}", file=sys.stderr)
         return 2
-    module = importlib.import_module(f"admpcc.bench.{args.what}")
-    # The path that ran, so that results of ADMPCC_SIMD's paths can be told apart.
-    result = {**module.run(), "simd": simd}
+    try:  # the track is looked up first (bench.sim: when its module loads)
+        module = importlib.import_module(f"admpcc.bench.{args.what}")
+        # The path that ran, so that results of ADMPCC_SIMD's paths can be told apart.
+        result = {**module.run(), "simd": simd}
+    except (LookupError, OSError) as e:
+        print(f"admpcc bench: {e}", file=sys.stderr)
+        return 2
     print(json.dumps(result, indent=2) if args.json else f"{module.format_table(result)}\nSIMD path: {simd}")
     return 0
 
@@ -44,7 +49,7 @@ def _cmd_tracks(args) -> int:
             return _check_tracks(args, tracks)
         else:
             return _show_track(args, tracks)
-    except (LookupError, RuntimeError, ValueError) as e:
+    except (LookupError, RuntimeError, ValueError, OSError) as e:
         print(f"admpcc tracks {args.action}: {e}", file=sys.stderr)
         return 2
     return 0
@@ -72,12 +77,13 @@ def _check_tracks(args, tracks) -> int:
     from .model import ReferencePath, VehicleParams
     from .model.line import drivability
 
-    names = [n for a in args.names for n in a.split(",") if n]
+    names = [n.strip() for a in args.names for n in a.split(",") if n.strip()]
+    paths = [tracks.resolve_track(name) for name in names]  # every name, before the table starts
     print("| track | centre line R_min (at) | driving line R_min (at) | at the edge R_min | verdict |")
     print("|---|---|---|---|---|")
     bad = 0
-    for name in names:
-        track = Track.from_csv(tracks.resolve_track(name), scale=args.scale)
+    for name, path in zip(names, paths):
+        track = Track.from_csv(path, scale=args.scale)
         d = drivability(ReferencePath.from_export(track.export(), half_width=args.half_width), VehicleParams())
         verdict = ("drivable" if d["drivable"] else "tighter than the car inside the MPCC's margin"
                    if d["drivable_at_edge"] else "cannot be driven: no line inside the corridor turns wide enough")
@@ -99,13 +105,21 @@ def _cmd_mhe(args) -> int:
 def _cmd_diff(args) -> int:
     from .diff import check as diff_check
 
-    if args.diff_cmd == "check":
-        result = diff_check.check(json=args.json)
-        print(json.dumps(result, indent=2) if args.json else diff_check.format_check(result))
-        return 0 if result["passed"] else 1
-    result = diff_check.optimize_at(mu=args.mu, theta=args.theta, H=args.H, n_iter=args.iters)
-    print(diff_check.format_optimization(result))
-    return 0
+    try:
+        if args.diff_cmd == "check":
+            result = diff_check.check(json=args.json)
+        else:
+            result = diff_check.optimize_at(mu=args.mu, theta=args.theta, H=args.H, n_iter=args.iters)
+    # The paper track not found, --theta beyond its lap; RuntimeError: the MPCC crashed on the way
+    # to the state, or Algorithm 1's first rollout could not be solved there.
+    except (LookupError, ValueError, RuntimeError) as e:
+        print(f"admpcc diff {args.diff_cmd}: {e}", file=sys.stderr)
+        return 2
+    if args.diff_cmd == "optimize":
+        print(diff_check.format_optimization(result))
+        return 0
+    print(json.dumps(result, indent=2) if args.json else diff_check.format_check(result))
+    return 0 if result["passed"] else 1
 
 
 def _cmd_race(args) -> int:
@@ -119,22 +133,24 @@ def _cmd_log(args) -> int:
 
     try:
         log = read_log(args.file)
+        if not log.counts:  # read_log keeps what a run killed at its start left: here, nothing to show
+            raise ValueError(f"{args.file}: no messages (an empty file, or a log cut off before its first)")
+        if args.action == "info":
+            print(format_info(log))
+        else:
+            print(f"{export_csv(log, args.csv)}: {log.n_steps} steps")
     except (OSError, ValueError) as e:
         print(f"admpcc log {args.action}: {e}", file=sys.stderr)
         return 2
-    if args.action == "info":
-        print(format_info(log))
-    else:
-        print(f"{export_csv(log, args.csv)}: {log.n_steps} steps")
     return 0
 
 
 def _cmd_report(args) -> int:
-    from .report import ReportError, write_report
+    from .report import write_report
 
     try:
         print(write_report(args.dirs, args.out, lap=args.lap))
-    except (ReportError, OSError) as e:
+    except (ValueError, OSError) as e:  # ValueError: a ReportError, or a run.mcap that is no log
         print(f"admpcc report: {e}", file=sys.stderr)
         return 2
     return 0
@@ -151,12 +167,13 @@ def build_parser() -> argparse.ArgumentParser:
     race.add_argument("--scenario", default="quick", help="built-in name (quick, kart-multi, single-surface, "
                       "multi-surface, multi-surface-10) or a TOML file")
     race.add_argument("--track", help="track name or CSV path (overrides the scenario's)")
-    race.add_argument("--scale", type=float, help="track scale (overrides the scenario's)")
-    race.add_argument("--laps", type=int, help="laps to drive (overrides the scenario's)")
+    race.add_argument("--scale", type=arg.positive, help="track scale (overrides the scenario's)")
+    race.add_argument("--laps", type=arg.count, help="laps to drive (overrides the scenario's)")
     race.add_argument("--solver", choices=["ipopt", "fatrop"], help="MPCC solver (overrides the scenario's)")
     race.add_argument("--grip", choices=GRIPS,
                       help="a-mpcc/ad-mpcc: plan with a friction map learned while driving (overrides the scenario's)")
-    race.add_argument("--out", default="runs/latest", help="output folder (summary.json, run.mcap, plots)")
+    race.add_argument("--out", type=arg.output_folder, default="runs/latest",
+                      help="output folder (summary.json, run.mcap, plots)")
     race.add_argument("--quiet", action="store_true", help="no progress bar")
     race.set_defaults(func=_cmd_race)
 
@@ -165,16 +182,17 @@ def build_parser() -> argparse.ArgumentParser:
     tsub.add_parser("list", help="tracks found on the search path")
     show = tsub.add_parser("show", help="plot a track to a PNG")
     show.add_argument("name")
-    show.add_argument("--scale", type=float, default=1.0)
+    show.add_argument("--scale", type=arg.positive, default=1.0)
     show.add_argument("--scenario", help="draw this scenario's surface zones and half width")
-    show.add_argument("--out", help="PNG path (default NAME.png)")
+    show.add_argument("--out", type=arg.output_file, help="PNG path (default NAME.png)")
     fetch = tsub.add_parser("fetch", help="download a circuit of the TUM FTM racetrack database")
     fetch.add_argument("name")
-    fetch.add_argument("--url", help="base URL (default: $ADMPCC_TRACKS_URL or the public database)")
+    fetch.add_argument("--url", type=arg.url, help="base URL (default: $ADMPCC_TRACKS_URL or the public database)")
     tcheck = tsub.add_parser("check", help="can the car drive round every corner inside the corridor?")
-    tcheck.add_argument("names", nargs="+", help="track names or CSV paths (space- or comma-separated)")
-    tcheck.add_argument("--scale", type=float, default=1.0)
-    tcheck.add_argument("--half-width", type=float, default=None,
+    tcheck.add_argument("names", nargs="+", type=arg.names,
+                        help="track names or CSV paths (space- or comma-separated)")
+    tcheck.add_argument("--scale", type=arg.positive, default=1.0)
+    tcheck.add_argument("--half-width", type=arg.positive, default=None,
                         help="metres from the centre line to either edge (default: the CSV's widths)")
     tr.set_defaults(func=_cmd_tracks)
 
@@ -191,10 +209,11 @@ def build_parser() -> argparse.ArgumentParser:
     dcheck = dsub.add_parser("check", help="finite-difference checks of the sensitivities and of dl/dq")
     dcheck.add_argument("--json", action="store_true", help="print the result as JSON")
     dopt = dsub.add_parser("optimize", help="Algorithm 1 at one state of the paper track")
-    dopt.add_argument("--mu", type=float, default=1.2, help="peak friction of the model's eta")
-    dopt.add_argument("--theta", type=float, default=100.0, help="progress of the state on the lap, m")
-    dopt.add_argument("--H", type=int, default=100, help="closed-loop horizon")
-    dopt.add_argument("--iters", type=int, default=10, help="gradient iterations")
+    dopt.add_argument("--mu", type=arg.friction, default=1.2, help="peak friction of the model's eta, in (0, 2]")
+    dopt.add_argument("--theta", type=arg.non_negative, default=100.0,
+                      help="progress of the state on the lap, m (from 0 to the lap's length)")
+    dopt.add_argument("--H", type=arg.count, default=100, help="closed-loop horizon")
+    dopt.add_argument("--iters", type=arg.count, default=10, help="gradient iterations")
     diff.set_defaults(func=_cmd_diff)
 
     from .bench import NAMES as BENCHMARKS
@@ -219,13 +238,14 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("file")
     export = lsub.add_parser("export", help="one CSV row per control step")
     export.add_argument("file")
-    export.add_argument("--csv", required=True, help="CSV path to write")
+    export.add_argument("--csv", type=arg.output_file, required=True, help="CSV path to write")
     log.set_defaults(func=_cmd_log)
 
     report = sub.add_parser("report", help="compare race folders: markdown table and overlay plots")
     report.add_argument("dirs", nargs="+", help="folders written by `admpcc race --out`")
-    report.add_argument("--out", default="runs/report", help="folder for report.md and its figures")
-    report.add_argument("--lap", type=int, help="only this lap (1-based) in the figures, as the paper's ninth")
+    report.add_argument("--out", type=arg.output_folder, default="runs/report",
+                        help="folder for report.md and its figures")
+    report.add_argument("--lap", type=arg.count, help="only this lap (1-based) in the figures, as the paper's ninth")
     report.set_defaults(func=_cmd_report)
     return parser
 

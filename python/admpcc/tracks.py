@@ -131,6 +131,21 @@ def resolve_track(name_or_path: str | os.PathLike) -> Path:
     raise TrackNotFoundError(_not_found_message(name, folders))
 
 
+def resolve_real_track(name: str) -> Path:
+    """:func:`resolve_track`, else ``NAME.csv`` in ``shared/tracks`` beside a source checkout, where
+    a development machine keeps the TUM FTM circuits (the tests find them there too); raises the
+    search path's :class:`TrackNotFoundError`. For the paper's circuit, which the benchmarks and
+    the Diff-MPCC checks need whatever the search path."""
+    try:
+        return resolve_track(name)
+    except TrackNotFoundError:
+        checkout = _PACKAGE_DIR.parent.parent
+        shared = checkout.parent / "shared" / "tracks" / f"{name}.csv"
+        if (checkout / "pyproject.toml").is_file() and shared.is_file():
+            return shared
+        raise
+
+
 def _not_found_message(name: str, folders: list[tuple[Path, str]]) -> str:
     lines = [f"unknown track {name!r}; looked for {name}.csv in (first match wins):"]
     for folder, source in folders:
@@ -298,6 +313,8 @@ def plot_track(
     from matplotlib.colors import Normalize
     from matplotlib.figure import Figure
 
+    if not scale > 0 or (half_width is not None and not half_width > 0):
+        raise ValueError(f"scale and half width must be > 0, got {scale} and {half_width}")
     xy, w_right, w_left = read_track_csv(path)
     xy = xy * scale
     if half_width is not None:

@@ -16,14 +16,18 @@ import tempfile
 import time
 from pathlib import Path
 
+from ..diff.check import PAPER_TRACK
 from ..labels import collect, generate
 from ..labels.store import LabelStore
+from ..tracks import resolve_real_track
 
 
 def run(n: int = 8, workers: int = 2) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         states = Path(tmp) / "states"
-        collect(states, "single-surface", mus=(0.8, 1.2), every=max(1, 2400 // n), progress=False)
+        # The paper track as the other benchmarks find it, also where the search path lacks it.
+        collect(states, "single-surface", mus=(0.8, 1.2), every=max(1, 2400 // n), progress=False,
+                track=str(resolve_real_track(PAPER_TRACK)))
         result, rows = {"labels": n, "workers": workers, "cores": os.cpu_count()}, {}
         for kind in ("serial", "dask"):
             out = Path(tmp) / kind

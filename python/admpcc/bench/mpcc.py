@@ -20,7 +20,8 @@ from .._sim import Sim, Track
 from ..model import ReferencePath, eta_from_mu
 from ..model.twin import build_model
 from ..mpcc import MPCC, MPCCConfig
-from ..tracks import resolve_track
+from ..diff.check import PAPER_TRACK
+from ..tracks import resolve_real_track
 
 
 def _closed_loop(mpcc, ref, plant, project, laps, vx0, eta, max_steps):
@@ -64,8 +65,8 @@ def run(track_export: dict | None = None, laps: int = 1, plant=None, project=Non
         max_steps: int | None = None) -> dict:
     """Time the MPCC over ``laps`` closed-loop laps per solver (paper scenario defaults).
 
-    Without ``track_export`` the paper track (Oschersleben x 0.25, found on the track search
-    path, e.g. ``ADMPCC_TRACK_PATH=../shared/tracks``) is driven on the Rust plant.
+    Without ``track_export`` the paper track (Oschersleben x 0.25, found as ``admpcc diff check``
+    finds it: :func:`admpcc.tracks.resolve_real_track`) is driven on the Rust plant.
     ``half_width`` overrides the export's widths for the MPCC and the crash check alike (the paper
     scenario uses 4 m); ``None`` keeps the track's own widths.
     """
@@ -96,7 +97,7 @@ def run(track_export: dict | None = None, laps: int = 1, plant=None, project=Non
 def _paper_track(eta):
     """Export, Rust plant and Rust projection of Oschersleben x 0.25."""
 
-    track = Track.from_csv(resolve_track("Oschersleben"), scale=0.25)
+    track = Track.from_csv(resolve_real_track(PAPER_TRACK), scale=0.25)
     sim = Sim(track)
     sim.set_eta(eta)
 

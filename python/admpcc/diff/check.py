@@ -3,8 +3,6 @@ check``) and a traced Algorithm 1 (``admpcc diff optimize``), SPEC §5 and §6."
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from .._sim import Sim, SurfaceMap, Track
@@ -13,7 +11,7 @@ from ..defaults import H as H_DEFAULT
 from ..model import ReferencePath, eta_from_mu
 from ..mpcc import MPCC, MPCCConfig
 from ..smoothed import NewtonFailure, SingularKKT
-from ..tracks import TrackNotFoundError, resolve_track
+from ..tracks import resolve_real_track
 from .rollout import DiffMPCC
 
 PAPER_TRACK = "Oschersleben"  # x 0.25, half width 4 m (SPEC §6)
@@ -34,19 +32,16 @@ class NotSmooth(RuntimeError):
     """``l(q)``'s finite differences with two steps disagree: no reference for its gradient."""
 
 
-def paper_setup(track_path=None, mpcc_config=None):
-    """``(track, DiffMPCC)`` on Oschersleben x 0.25 with a 4 m half width (SPEC §6). The CSV is
-    ``track_path``, else found by :func:`admpcc.tracks.resolve_track` (``ADMPCC_TRACK_PATH``),
-    else in the ``shared/tracks`` folder beside a source checkout."""
+def paper_track(track_path=None) -> Track:
+    """Oschersleben x 0.25 (SPEC §6): the CSV ``track_path``, else :func:`admpcc.tracks.resolve_real_track`'s
+    (``ADMPCC_TRACK_PATH``, else the ``shared/tracks`` folder beside a source checkout)."""
+    return Track.from_csv(track_path or resolve_real_track(PAPER_TRACK), scale=0.25)
 
-    if track_path is None:
-        try:
-            track_path = resolve_track(PAPER_TRACK)
-        except TrackNotFoundError:
-            track_path = Path(__file__).resolve().parents[4] / "shared" / "tracks" / f"{PAPER_TRACK}.csv"
-            if not track_path.is_file():
-                raise
-    track = Track.from_csv(track_path, scale=0.25)
+
+def paper_setup(track_path=None, mpcc_config=None):
+    """``(track, DiffMPCC)`` on :func:`paper_track` with a 4 m half width (SPEC §6)."""
+
+    track = paper_track(track_path)
     ref = ReferencePath.from_export(track.export(), half_width=4.0)
     return track, DiffMPCC(MPCC(ref, mpcc_config or MPCCConfig()), track)
 
@@ -172,8 +167,14 @@ def format_check(result: dict) -> str:
 def optimize_at(mu: float = 1.2, theta: float = 100.0, H: int = H_DEFAULT, n_iter: int = 10,
                 q0=Q0, track_path=None) -> dict:
     """Algorithm 1 at the state where the plain MPCC, driving the paper scenario at ``mu`` from
-    ``theta = 0``, first reaches progress ``theta``; the trace as a dict."""
+    ``theta = 0``, first reaches progress ``theta``; the trace as a dict. Raises ValueError for
+    a value out of range (``theta``: on the lap, ``[0, its length)``)."""
 
+    if not 0.0 < mu <= 2.0 or H < 1 or n_iter < 1:
+        raise ValueError(f"--mu must be in (0, 2], --H and --iters >= 1, got {mu}, {H} and {n_iter}")
+    length = paper_track(track_path).length  # before the MPCC is built
+    if not 0.0 <= theta < length:
+        raise ValueError(f"--theta must be in [0, {length:.1f}) m, the lap of {PAPER_TRACK} x 0.25, got {theta}")
     _, diff = paper_setup(track_path)
     steps = int(theta / (2.0 * diff.dt)) + 1  # an upper bound: the car runs faster than 2 m/s
     for x, th in lap_states(diff, mu, steps, steps=steps):

@@ -4,18 +4,21 @@ from __future__ import annotations
 
 import sys
 
+from .. import cli_args as arg
 from ..defaults import RACE_TIMEOUT_S
+from ..executors import EXECUTORS
 
 
 def add_parser(sub) -> None:
     r = sub.add_parser("reproduce", help="the paper's Tables I and II, its figures and a robustness table")
-    r.add_argument("--out", default="runs/reproduce", help="folder for the races, tables, figures and report.md")
-    r.add_argument("--laps", type=int, help="laps of Table I (default 10; --quick: 1)")
+    r.add_argument("--out", type=arg.output_folder, default="runs/reproduce",
+                   help="folder for the races, tables, figures and report.md")
+    r.add_argument("--laps", type=arg.count, help="laps of Table I (default 10; --quick: 1)")
     r.add_argument("--solver", choices=["fatrop", "ipopt", "both"], default="both")
-    r.add_argument("--variants", type=int, help="robustness layouts (default 20; --quick: 2)")
-    r.add_argument("--seed", type=int, default=0, help="seed of the first robustness layout")
-    r.add_argument("--executor", default="dask", help="dask (default: a local cluster) or serial")
-    r.add_argument("--workers", type=int, help="local Dask workers (default: one per core)")
+    r.add_argument("--variants", type=arg.natural, help="robustness layouts (default 20; --quick: 2)")
+    r.add_argument("--seed", type=arg.natural, default=0, help="seed of the first robustness layout")
+    r.add_argument("--executor", choices=EXECUTORS, default="dask", help="dask (default: a local cluster) or serial")
+    r.add_argument("--workers", type=arg.count, help="local Dask workers (default: one per core)")
     r.add_argument("--scheduler", help="address of a running Dask scheduler")
     r.add_argument("--slurm", help="TOML file with a [slurm] table")
     r.add_argument("--model", help="PaIML model folder (default: the paper model "
@@ -23,25 +26,25 @@ def add_parser(sub) -> None:
     r.add_argument("--multi", default="multi-surface",
                    help="scenario of Table II and the robustness layouts (built-in name or TOML file; its laps "
                         "are Table II's: multi-surface-10 for 10 laps)")
-    r.add_argument("--race-timeout", type=float, default=RACE_TIMEOUT_S, metavar="S",
+    r.add_argument("--race-timeout", type=arg.non_negative, default=RACE_TIMEOUT_S, metavar="S",
                    help=f"stop a race after S seconds of wall time per lap (default {RACE_TIMEOUT_S:.0f}; 0: no limit)")
-    r.add_argument("--quick", action="store_true", help="1 lap and 2 layouts: a first look in a few minutes")
+    r.add_argument("--quick", action="store_true",
+                   help="1 lap and 2 layouts: a first look in a few minutes (--laps and --variants still win)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=main)
 
 
 def main(args) -> int:
     from ..executors import ExecutorError
+    from ..paiml.model import read_sidecar
     from .pipeline import QUICK, reproduce
 
-    laps = args.laps or (QUICK["laps"] if args.quick else 10)
+    laps = args.laps if args.laps is not None else (QUICK["laps"] if args.quick else 10)
     variants = args.variants if args.variants is not None else (QUICK["variants"] if args.quick else 20)
     solvers = ("fatrop", "ipopt") if args.solver == "both" else (args.solver,)
-    if laps < 1 or variants < 0 or args.race_timeout < 0:
-        print(f"admpcc reproduce: --laps must be >= 1, --variants and --race-timeout >= 0, got {laps}, {variants} "
-              f"and {args.race_timeout}", file=sys.stderr)
-        return 2
     try:
+        if args.model is not None:  # here, not in each of the learned controllers' races
+            read_sidecar(args.model)
         path = reproduce(args.out, laps, solvers, variants, args.seed, args.executor, args.workers, args.scheduler,
                          args.slurm, multi=args.multi, model=args.model, progress=not args.quiet,
                          timeout_per_lap_s=args.race_timeout)

@@ -64,6 +64,9 @@ def reproduce(out="runs/reproduce", laps: int = 10, solvers=SOLVERS, variants: i
               timeout_per_lap_s: float | None = RACE_TIMEOUT_S) -> Path:
     """Run the plan (:func:`admpcc.reproduce.plan.build_plan`) and write the report; returns the
     path of ``report.md``."""
+    if laps < 1 or variants < 0 or seed < 0 or (timeout_per_lap_s is not None and timeout_per_lap_s < 0):
+        raise ValueError(f"--laps must be >= 1, --variants, --seed and --race-timeout >= 0, got {laps}, {variants}, "
+                         f"{seed} and {timeout_per_lap_s}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     started, when = time.perf_counter(), now()

@@ -92,7 +92,7 @@ def plan_sweep(tracks, controller: str, scenario: str, solvers=(None,), scale: f
     ``solvers`` (``None``: the scenario's own). With ``zones_seed`` the k-th track's surface is
     the seeded layout of :func:`admpcc.layouts.zone_layout` (``default_rng(zones_seed +
     k)``, on its lap at the sweep's scale) instead of the scenario's zones. Raises ValueError for
-    a bad scale, lap count, solver, controller or grip, and for two tracks whose keys would
+    a bad scale, lap count, zones seed, solver, controller or grip, and for two tracks whose keys would
     collide."""
 
     if controller not in CONTROLLERS:
@@ -101,6 +101,8 @@ def plan_sweep(tracks, controller: str, scenario: str, solvers=(None,), scale: f
         raise ValueError(f"--scale must be > 0, got {scale}")
     if laps is not None and laps < 1:
         raise ValueError(f"--laps must be >= 1, got {laps}")
+    if zones_seed is not None and zones_seed < 0:  # NumPy's generators take no negative seed
+        raise ValueError(f"--zones-seed must be >= 0, got {zones_seed}")
     base = load_scenario(scenario)
     if scenario not in BUILTIN_SCENARIOS:  # a file: found the same from any worker's folder
         scenario = str(Path(scenario).expanduser().resolve())

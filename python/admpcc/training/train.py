@@ -128,6 +128,9 @@ def validate(X, Y, mu, folds: int = 5, tracks=None, **fit_args) -> dict:
 def train(labels_dirs, out, trees: int = TREES, depth: int = DEPTH, learning_rate: float = LEARNING_RATE,
           include_invalid: bool = False, feature_set: str = "paper", seed: int = 0) -> PaIMLModel:
     """Train on ``labels_dirs``, validate, write the model to ``out`` and return it."""
+    if trees < 1 or depth < 1 or not 0.0 < learning_rate <= 1.0 or seed < 0:
+        raise ValueError(f"--trees and --depth must be >= 1, --learning-rate in (0, 1], --seed >= 0, got {trees}, "
+                         f"{depth}, {learning_rate} and {seed}")
     X, Y, mu, tracks, sources = load_rows(labels_dirs, feature_set, include_invalid)
     bound = _training_track(sources, feature_set) if feature_set in TRACK_BOUND else None
     fit_args = {"trees": trees, "depth": depth, "learning_rate": learning_rate, "seed": seed}
