@@ -175,6 +175,8 @@ def build_parser() -> argparse.ArgumentParser:
     race.add_argument("--out", type=arg.output_folder, default="runs/latest",
                       help="output folder (summary.json, run.mcap, plots)")
     race.add_argument("--quiet", action="store_true", help="no progress bar")
+    race.add_argument("--realtime", action="store_true",
+                      help="run the plant against the wall clock, one control period per dt, as on a car")
     race.set_defaults(func=_cmd_race)
 
     tr = sub.add_parser("tracks", help="list, show or fetch tracks")

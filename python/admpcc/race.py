@@ -260,7 +260,8 @@ def main(args) -> int:
     try:
         scenario = build_scenario(args)
         out.mkdir(parents=True, exist_ok=True)
-        summary, *_ = run_race(scenario, args.controller, progress=not args.quiet, log_path=out / "run.mcap")
+        summary, *_ = run_race(scenario, args.controller, progress=not args.quiet, log_path=out / "run.mcap",
+                               realtime=args.realtime)
     except (LookupError, ValueError, OSError) as e:
         print(f"admpcc race: {e}", file=sys.stderr)
         return 2
