@@ -222,12 +222,14 @@ def build_parser() -> argparse.ArgumentParser:
     from .labels.cli import add_parser as add_labels
     from .reproduce.cli import add_parser as add_reproduce
     from .sweep.cli import add_parser as add_sweep
+    from .tune.cli import add_parser as add_tune
     from .training.cli import add_parser as add_paiml
 
     add_labels(sub)
     add_paiml(sub)
     add_reproduce(sub)
     add_sweep(sub)
+    add_tune(sub)
 
     bench = sub.add_parser("bench", help="benchmarks (printing ratios measured side by side)")
     bench.add_argument("what", choices=BENCHMARKS)

@@ -4,7 +4,8 @@ A race is a spec (a dict): ``key`` (its folder ``OUT/runs/KEY``), ``scenario`` (
 or a TOML path), ``controller``, ``solver``, and where given ``track``, ``scale``, ``laps``,
 ``zones`` ((start_m, end_m, mu) replacing the scenario's), ``model`` (the learned controllers'
 PaIML model folder), ``grip`` and ``mhe_prior`` (the adaptive controllers' friction map and MHE
-prior centre); ``log`` writes ``run.mcap`` and ``plots`` the race's figures beside it. The
+prior centre), ``changes`` (dotted scenario keys and their values, :meth:`Scenario.with_changes`);
+``log`` writes ``run.mcap`` and ``plots`` the race's figures beside it. The
 summary is written last and atomically, so a race whose ``summary.json`` exists is finished and
 is not run again: an interrupted ``admpcc reproduce`` or ``admpcc sweep`` continues where it
 stopped. :mod:`admpcc.reproduce` and :mod:`admpcc.sweep` plan the races.
@@ -41,8 +42,8 @@ class RaceTimeout(RuntimeError):
 def scenario_of(spec: dict):
     """The :class:`admpcc.scenarios.Scenario` of a spec (the module docstring's keys applied as
     ``admpcc race`` applies its options)."""
-
-    return load_with(spec["scenario"], **{k: spec.get(k) for k in OVERRIDES})
+    scenario = load_with(spec["scenario"], **{k: spec.get(k) for k in OVERRIDES})
+    return scenario.with_changes(spec["changes"]) if spec.get("changes") else scenario
 
 
 def run_spec(spec: dict, out_root: str, timeout_per_lap_s: float | None = None) -> dict:

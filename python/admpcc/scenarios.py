@@ -247,10 +247,30 @@ def _parse_controller(data: Any, where: str, dt: float, base_dir: Path | None) -
     if isinstance(paiml, dict) and isinstance(paiml.get("model"), str) and paiml["model"].strip() and base_dir:
         model = str((base_dir / Path(paiml["model"]).expanduser()).resolve())
         table = {**table, "paiml": {**paiml, "model": model}}
+    if isinstance(table.get("tuned"), str) and table["tuned"].strip():
+        table = _with_tuned(table, base_dir)
     try:
         return check.from_dict(ControllerSettings, table, "controller")
     except check.SettingsError as e:
         raise ScenarioError(f"{where}: {e}") from None
+
+
+def _with_tuned(table: dict, base_dir: Path | None) -> dict:
+    """The ``[controller]`` table over the one of the settings file it names in ``tuned``."""
+    path = Path(table["tuned"]).expanduser()
+    path = (base_dir / path).resolve() if base_dir is not None and not path.is_absolute() else path.resolve()
+    doc = _read_toml(path)
+    _table(str(path), "", doc, {"controller"})
+    fields = {f.name for f in dataclasses.fields(ControllerSettings)}
+    tuned = _table(str(path), "controller", doc.get("controller", {}), fields)
+    merged = {k: v for k, v in tuned.items() if k != "tuned"}
+    for key, value in table.items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = {**merged[key], **value}
+        else:
+            merged[key] = value
+    merged["tuned"] = str(path)
+    return merged
 
 
 def parse_scenario(data: dict, name: str, source: str, base_dir: Path | None = None) -> Scenario:

@@ -36,6 +36,9 @@ class ControllerSettings:
     mu: float | None = None
     """The peak friction whose ``eta(mu)`` the fixed-``eta`` controllers (``mpcc``,
     ``diff-mpcc``) plan with; None: SPEC's ``eta_gt`` (mu 1.2), the paper's choice."""
+    tuned: str | None = None
+    """A settings file of ``admpcc tune`` (its ``best.toml``) whose ``[controller]`` tables this
+    scenario's were filled from (they override it key by key); None: none. Kept for the record."""
     deadline_ms: float | None = None
     """Wall time a control step may take, ms, everything the controller does (MHE, PaIML, MPCC):
     a plan that comes later is not used, and the step applies the shifted previous plan instead
@@ -53,7 +56,7 @@ class ControllerSettings:
                            ("paiml", PaimlSettings)):
             if not isinstance(getattr(self, name), kind):
                 raise check.SettingsError(name, f"must be a {kind.__name__}, got {getattr(self, name)!r}")
-        check.check_fields(self, {"mu": check.optional(check.friction),
+        check.check_fields(self, {"mu": check.optional(check.friction), "tuned": check.optional(check.text),
                                   "deadline_ms": check.optional(check.positive)})
         if self.mhe.prior == "map" and self.grip.mode != "map":
             raise check.SettingsError("mhe.prior", "'map' needs grip.mode = \"map\"")
