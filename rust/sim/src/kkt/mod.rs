@@ -45,7 +45,7 @@ mod solve;
 
 pub use assembly::{Assembly, Outer};
 use crate::simd::Simd;
-use dense::lu_factor;
+use nalgebra::{DMatrix, DVector, Dyn, LU};
 
 /// The widths the stage blocks' rows are padded to (`StageKkt::width`): the kernels are
 /// compiled for each, so that their row loops have a length known at compile time.
@@ -78,6 +78,14 @@ struct Stage {
     pv: Vec<f64>,      // p_i
 }
 
+/// The dense fallback: the LU with partial pivoting of the equilibrated `K` (`D K D`, `D` one
+/// over the square root of each column's largest entry) and `D`'s diagonal, `scale`.
+#[derive(Clone, Debug)]
+struct Dense {
+    lu: LU<f64, Dyn, Dyn>,
+    scale: Vec<f64>,
+}
+
 /// The factorisation of one fixed sparsity pattern of `K` (see the module documentation).
 #[derive(Clone, Debug)]
 pub struct StageKkt {
@@ -100,8 +108,8 @@ pub struct StageKkt {
     work: Vec<f64>,
     /// The vector path of the kernels (`crate::simd::selected`).
     simd: Simd,
-    /// Where a stage block is singular: the LU of the equilibrated dense `K` and its scaling.
-    dense: Option<(Vec<f64>, Vec<usize>, Vec<f64>)>,
+    /// Where a stage block is singular: the dense fallback.
+    dense: Option<Dense>,
     /// Whether every `M_ww` of the last factorisation is positive definite: the inertia of a
     /// minimum, `K` with `nvar` positive and as many negative eigenvalues as equality rows.
     positive: bool,
@@ -259,26 +267,32 @@ impl StageKkt {
         Ok(())
     }
 
-    fn dense_lu(&self) -> Result<(Vec<f64>, Vec<usize>, Vec<f64>), String> {
+    /// The dense fallback for the loaded `K`; an error where a pivot fails the stage blocks'
+    /// test (`dense::lu_factor`): below `1e-14` of the largest entry of its row of `D K D`, or
+    /// not finite.
+    fn dense_lu(&self) -> Result<Dense, String> {
         let n = self.dim;
-        let mut col_max = vec![0.0f64; n];
+        let column = |c: usize| self.indptr[c]..self.indptr[c + 1];
+        let scale: Vec<f64> = (0..n).map(|c| {
+            let m = column(c).fold(0.0f64, |m, i| m.max(self.data[i].abs()));
+            if m > 0.0 { 1.0 / m.sqrt() } else { 1.0 }
+        }).collect();
+        let mut a = DMatrix::<f64>::zeros(n, n);
         for c in 0..n {
-            for idx in self.indptr[c]..self.indptr[c + 1] {
-                col_max[c] = col_max[c].max(self.data[idx].abs());
-            }
-        }
-        let scale: Vec<f64> = col_max.iter().map(|&m| if m > 0.0 { 1.0 / m.sqrt() } else { 1.0 }).collect();
-        let mut a = vec![0.0; n * n];
-        for c in 0..n {
-            for idx in self.indptr[c]..self.indptr[c + 1] {
+            for idx in column(c) {
                 let r = self.indices[idx];
-                a[r * n + c] += self.data[idx] * scale[r] * scale[c];
+                a[(r, c)] += self.data[idx] * scale[r] * scale[c];
             }
         }
-        let mut piv = vec![0; n];
-        if !lu_factor(&mut a, n, n, &mut piv, false, &mut vec![0.0; n]) {
+        let mut row_max = DVector::from_iterator(n, a.row_iter().map(|r| r.amax()));
+        let lu = a.lu();
+        // The rows' maxima follow their rows to the pivots' places.
+        lu.p().permute_rows(&mut row_max);
+        let regular = lu.u().diagonal().iter().zip(row_max.iter())
+            .all(|(d, m)| d.abs() > 1e-14 * m && d.is_finite());
+        if !regular {
             return Err("K is singular".into());
         }
-        Ok((a, piv, scale))
+        Ok(Dense { lu, scale })
     }
 }

@@ -4,18 +4,21 @@
 use super::dense::{add_scaled, gemv_lanes, lanes, lanes_mut, lu_solve};
 use super::{StageKkt, LANES};
 use crate::simd::Simd;
+use nalgebra::DMatrix;
 
 impl StageKkt {
     /// `K^-1 B` for the last factorised `K` into `x`: `w` columns stored row after row
     /// (`B[r * w + c]`), by the dense fallback's LU, or by the recursion one column at a time
     /// where there is one (the Newton step), else `LANES` at a time.
     fn substitute(&mut self, b: &[f64], x: &mut [f64], w: usize) {
-        if let Some((lu, piv, scale)) = &self.dense {
-            let mut column = vec![[0.0]; self.dim];
-            for c in 0..w {
-                column.iter_mut().zip(scale).enumerate().for_each(|(r, (o, s))| *o = [b[r * w + c] * s]);
-                lu_solve(lu, self.dim, self.dim, piv, &mut column);
-                column.iter().zip(scale).enumerate().for_each(|(r, (v, s))| x[r * w + c] = v[0] * s);
+        if let Some(super::Dense { lu, scale }) = &self.dense {
+            let mut xs = DMatrix::from_fn(self.dim, w, |r, c| b[r * w + c] * scale[r]);
+            // `dense_lu` kept no zero pivot, so the solve cannot fail.
+            lu.solve_mut(&mut xs);
+            for (r, s) in scale.iter().enumerate() {
+                for c in 0..w {
+                    x[r * w + c] = xs[(r, c)] * s;
+                }
             }
             return;
         }
