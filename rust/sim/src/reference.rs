@@ -2,16 +2,16 @@
 //! uniform arc-length grid, cubic Hermite between grid points. Evaluated here because the MPCC
 //! and the smoothed problem `P_j` linearise it at every stage of every solve.
 
-/// The grid: positions `x, y`, their first and second derivatives by arc length and the half
-/// widths at `theta_k = k * length / n`.
+use nalgebra::Vector2;
+use std::ops::{Add, Mul};
+
+/// The grid: positions `pos`, their first and second derivatives by arc length `d` and `dd`,
+/// and the half widths at `theta_k = k * length / n`.
 #[derive(Clone, Debug)]
 pub struct Reference {
-    x: Vec<f64>,
-    y: Vec<f64>,
-    dx: Vec<f64>,
-    dy: Vec<f64>,
-    ddx: Vec<f64>,
-    ddy: Vec<f64>,
+    pos: Vec<Vector2<f64>>,
+    d: Vec<Vector2<f64>>,
+    dd: Vec<Vector2<f64>>,
     w_left: Vec<f64>,
     w_right: Vec<f64>,
     length: f64,
@@ -32,28 +32,32 @@ impl Reference {
             return Err("the reference's length and arrays must be finite (length > 0)".into());
         }
         let [x, y, dx, dy, ddx, ddy, w_left, w_right] = arrays;
-        Ok(Reference { x, y, dx, dy, ddx, ddy, w_left, w_right, length, ds: length / n as f64 })
+        let points = |x: Vec<f64>, y: Vec<f64>| x.into_iter().zip(y).map(|(x, y)| Vector2::new(x, y)).collect();
+        Ok(Reference { pos: points(x, y), d: points(dx, dy), dd: points(ddx, ddy), w_left, w_right, length,
+                       ds: length / n as f64 })
     }
 
     fn cell(&self, theta: f64) -> Cell {
-        let n = self.x.len();
+        let n = self.pos.len();
         let s = theta.rem_euclid(self.length) / self.ds;
         let i0 = (s.floor() as usize).min(n - 1);
         Cell(i0, (i0 + 1) % n, s - i0 as f64)
     }
 
-    fn lerp(v: &[f64], c: &Cell) -> f64 {
-        (1.0 - c.2) * v[c.0] + c.2 * v[c.1]
+    fn lerp<T: Copy + Mul<f64, Output = T> + Add<Output = T>>(v: &[T], c: &Cell) -> T {
+        v[c.0] * (1.0 - c.2) + v[c.1] * c.2
     }
 
-    /// `(x, y, dx, dy)` in the cell: cubic Hermite of the values and their slopes.
-    fn curve(&self, c: &Cell) -> [f64; 4] {
+    /// Position and tangent in the cell: cubic Hermite of the values and their slopes.
+    fn curve(&self, c: &Cell) -> (Vector2<f64>, Vector2<f64>) {
         let (i0, i1, t) = (c.0, c.1, c.2);
         let (t2, t3) = (t * t, t * t * t);
         let (h00, h10, h01, h11) = (2.0 * t3 - 3.0 * t2 + 1.0, t3 - 2.0 * t2 + t, 3.0 * t2 - 2.0 * t3, t3 - t2);
         let ds = self.ds;
-        let hermite = |v: &[f64], d: &[f64]| h00 * v[i0] + h10 * ds * d[i0] + h01 * v[i1] + h11 * ds * d[i1];
-        [hermite(&self.x, &self.dx), hermite(&self.y, &self.dy), hermite(&self.dx, &self.ddx), hermite(&self.dy, &self.ddy)]
+        let hermite = |v: &[Vector2<f64>], d: &[Vector2<f64>]| {
+            v[i0] * h00 + d[i0] * (h10 * ds) + v[i1] * h01 + d[i1] * (h11 * ds)
+        };
+        (hermite(&self.pos, &self.d), hermite(&self.d, &self.dd))
     }
 
     /// Centre-line point `xc, yc`, unit tangent `cos Phi, sin Phi` and half widths `w_left,
@@ -63,9 +67,9 @@ impl Reference {
     }
 
     fn at(&self, c: &Cell) -> [f64; 6] {
-        let [xc, yc, tx, ty] = self.curve(c);
-        let norm = tx.hypot(ty);
-        [xc, yc, tx / norm, ty / norm, Self::lerp(&self.w_left, c), Self::lerp(&self.w_right, c)]
+        let (pos, t) = self.curve(c);
+        let tangent = t / t.x.hypot(t.y);
+        [pos.x, pos.y, tangent.x, tangent.y, Self::lerp(&self.w_left, c), Self::lerp(&self.w_right, c)]
     }
 
     /// The MPCC's reference rows at each of `theta` (`admpcc.mpcc.solver`'s parameter map):
@@ -73,7 +77,7 @@ impl Reference {
     /// grid) interpolated linearly; row after row, `7 + grids.len()` values each. An error
     /// unless every grid has the grid's length.
     pub fn stage_rows(&self, theta: &[f64], grids: &[&[f64]]) -> Result<Vec<f64>, String> {
-        let n = self.x.len();
+        let n = self.pos.len();
         if let Some(k) = grids.iter().position(|g| g.len() != n) {
             return Err(format!("grid {k} has {} values, the reference {n}", grids[k].len()));
         }
@@ -104,10 +108,11 @@ impl Reference {
     pub fn refine(&self, x: f64, y: f64, mut theta: f64, max_step: f64, iterations: usize) -> f64 {
         for _ in 0..iterations {
             let c = self.cell(theta);
-            let [xc, yc, tx, ty] = self.curve(&c);
-            let (ex, ey) = (xc - x, yc - y);
-            let hess = tx * tx + ty * ty + ex * Self::lerp(&self.ddx, &c) + ey * Self::lerp(&self.ddy, &c);
-            theta -= ((ex * tx + ey * ty) / hess.max(1e-3)).clamp(-max_step, max_step);
+            let (pos, t) = self.curve(&c);
+            let (e, dd) = (pos - Vector2::new(x, y), Self::lerp(&self.dd, &c));
+            // The terms summed one by one, as `e.dot(dd)` in one would round differently.
+            let hess = t.norm_squared() + e.x * dd.x + e.y * dd.y;
+            theta -= (e.dot(&t) / hess.max(1e-3)).clamp(-max_step, max_step);
         }
         theta
     }

@@ -61,7 +61,7 @@ impl Track {
     fn point(&self, theta: f64) -> PyResult<(f64, f64, f64, f64, f64, f64)> {
         finite_theta(theta)?;
         let p = self.inner.point(theta);
-        Ok((p.x, p.y, p.dx, p.dy, p.ddx, p.ddy))
+        Ok((p.pos.x, p.pos.y, p.d.x, p.d.y, p.dd.x, p.dd.y))
     }
 
     /// (w_left, w_right) at theta.

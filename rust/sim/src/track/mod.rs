@@ -14,6 +14,7 @@ pub use csv::parse_csv;
 
 use crate::spline::{wrap, PeriodicSpline};
 use crate::vehicle::State;
+use nalgebra::Vector2;
 
 #[derive(Clone, Debug)]
 pub struct Track {
@@ -25,22 +26,19 @@ pub struct Track {
     w_left: Vec<f64>,
 }
 
-/// Position and its first two derivatives with respect to `theta`.
+/// Position `pos` and its first two derivatives with respect to `theta`, `d` and `dd`.
 #[derive(Clone, Copy, Debug)]
 pub struct PathPoint {
-    pub x: f64,
-    pub y: f64,
-    pub dx: f64,
-    pub dy: f64,
-    pub ddx: f64,
-    pub ddy: f64,
+    pub pos: Vector2<f64>,
+    pub d: Vector2<f64>,
+    pub dd: Vector2<f64>,
 }
 
 impl PathPoint {
     /// The tangent's angle `Phi = atan2(dy, dx)`, rad in `(-pi, pi]`: the heading of a car
     /// driving along the centre line.
     pub fn heading(&self) -> f64 {
-        self.dy.atan2(self.dx)
+        self.d.y.atan2(self.d.x)
     }
 }
 
@@ -159,7 +157,7 @@ impl Track {
         let i = self.x.segment(s);
         let (x, dx, ddx) = self.x.eval_in(i, s);
         let (y, dy, ddy) = self.y.eval_in(i, s);
-        PathPoint { x, y, dx, dy, ddx, ddy }
+        PathPoint { pos: Vector2::new(x, y), d: Vector2::new(dx, dy), dd: Vector2::new(ddx, ddy) }
     }
 
     /// The state of a car on the centre line at `theta` (m), heading along the tangent, moving
@@ -170,7 +168,7 @@ impl Track {
             return Err(format!("start_state needs finite theta and vx >= 0, got theta {theta}, vx {vx}"));
         }
         let p = self.point(theta);
-        Ok([p.x, p.y, p.heading(), vx, 0.0, 0.0, 0.0])
+        Ok([p.pos.x, p.pos.y, p.heading(), vx, 0.0, 0.0, 0.0])
     }
 
     /// `(w_left, w_right)` at `theta`, linearly interpolated between points.
@@ -190,8 +188,7 @@ impl Track {
     /// Signed normal distance of `(px, py)` from the centre line at `theta` (positive left).
     pub fn lateral_offset(&self, px: f64, py: f64, theta: f64) -> f64 {
         let p = self.point(theta);
-        let norm = p.dx.hypot(p.dy);
-        ((px - p.x) * -p.dy + (py - p.y) * p.dx) / norm
+        p.d.perp(&(Vector2::new(px, py) - p.pos)) / p.d.x.hypot(p.d.y)
     }
 
     /// The `theta` of the nearest centre-line point (paper eq. 3), searched locally around `guess`.
@@ -215,8 +212,7 @@ impl Track {
         let n = self.knots.len();
         let best = (0..n)
             .map(|i| {
-                let p = self.point(self.knots[i]);
-                ((p.x - px).powi(2) + (p.y - py).powi(2), i)
+                ((self.point(self.knots[i]).pos - Vector2::new(px, py)).norm_squared(), i)
             })
             .fold((f64::INFINITY, 0), |a, b| if b.0 < a.0 { b } else { a })
             .1;
@@ -228,9 +224,10 @@ impl Track {
 
     fn dist2_and_derivs(&self, px: f64, py: f64, t: f64) -> (f64, f64, f64) {
         let p = self.point(t);
-        let (ex, ey) = (p.x - px, p.y - py);
-        // d/dt and d²/dt² of half the squared distance.
-        (ex * ex + ey * ey, ex * p.dx + ey * p.dy, p.dx * p.dx + p.dy * p.dy + ex * p.ddx + ey * p.ddy)
+        let e = p.pos - Vector2::new(px, py);
+        // d/dt and d²/dt² of half the squared distance; the second's terms summed one by one,
+        // as `e.dot(dd)` in one would round differently.
+        (e.norm_squared(), e.dot(&p.d), p.d.norm_squared() + e.x * p.dd.x + e.y * p.dd.y)
     }
 
     fn newton(&self, px: f64, py: f64, guess: f64) -> Option<f64> {
@@ -296,14 +293,14 @@ impl Track {
             prev_phi = Some(phi);
             let (wl, wr) = self.widths(t);
             e.theta.push(t);
-            e.x.push(p.x);
-            e.y.push(p.y);
-            e.dx.push(p.dx);
-            e.dy.push(p.dy);
-            e.ddx.push(p.ddx);
-            e.ddy.push(p.ddy);
+            e.x.push(p.pos.x);
+            e.y.push(p.pos.y);
+            e.dx.push(p.d.x);
+            e.dy.push(p.d.y);
+            e.ddx.push(p.dd.x);
+            e.ddy.push(p.dd.y);
             e.phi.push(phi);
-            e.kappa.push((p.dx * p.ddy - p.dy * p.ddx) / (p.dx * p.dx + p.dy * p.dy).powf(1.5));
+            e.kappa.push(p.d.perp(&p.dd) / p.d.norm_squared().powf(1.5));
             e.w_left.push(wl);
             e.w_right.push(wr);
         }
@@ -348,7 +345,7 @@ mod tests {
         let quarter = 0.25 * t.length();
         let x = t.start_state(quarter, 7.0).unwrap();
         let p = t.point(quarter);
-        assert_eq!(x, [p.x, p.y, p.dy.atan2(p.dx), 7.0, 0.0, 0.0, 0.0]);
+        assert_eq!(x, [p.pos.x, p.pos.y, p.d.y.atan2(p.d.x), 7.0, 0.0, 0.0, 0.0]);
         // A quarter of the way round a counter-clockwise circle from (50, 0), the car points -x.
         assert!((x[0].abs() < 1e-3) && (x[1] - 50.0).abs() < 1e-3);
         assert!((x[2] - std::f64::consts::PI).abs() < 1e-3 || (x[2] + std::f64::consts::PI).abs() < 1e-3);
