@@ -71,7 +71,8 @@ pub fn wrap(s: f64, period: f64) -> f64 {
 }
 
 /// Solves a cyclic tridiagonal system (row i: `sub[i] x[i-1] + diag[i] x[i] + sup[i] x[i+1]`)
-/// by the Sherman–Morrison correction of the plain Thomas algorithm.
+/// by the Sherman–Morrison correction of the plain Thomas algorithm: `O(n)`, where nalgebra,
+/// which has no banded solver, would take a dense LU's `O(n^3)`.
 fn solve_cyclic_tridiagonal(sub: &[f64], diag: &[f64], sup: &[f64], rhs: &[f64]) -> Vec<f64> {
     let n = diag.len();
     let (alpha, beta) = (sup[n - 1], sub[0]); // the two corner entries

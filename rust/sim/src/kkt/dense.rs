@@ -1,5 +1,8 @@
 //! Small dense kernels of the stage blocks: LU (with partial pivoting, or without it as a
 //! positive-definiteness test), its solve, and axpys on whole rows and on rows of a fixed width.
+//! Hand-written rather than nalgebra's `Cholesky`/`LU` (which the dense fallback uses): on rows
+//! padded to a compile-time width and compiled for each vector path, without an allocation per
+//! block, they are the faster ones on these blocks of a few rows.
 
 /// Dense row-major `n x n` LU in place, rows `stride` apart: with partial pivoting, or with
 /// `positive` without row exchanges and `false` unless every pivot is positive, which for a

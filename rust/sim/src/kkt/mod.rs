@@ -24,7 +24,7 @@
 //!
 //! Needs every `M_ww` (the reduced Hessians of the inputs) nonsingular, which holds where the
 //! barrier and the input weights make them positive definite; where one is singular, `factor`
-//! falls back to a dense LU of the equilibrated `K` instead of returning garbage, and
+//! falls back to a dense LU (nalgebra's) of the equilibrated `K` instead of returning garbage, and
 //! `positive` tells whether all of them are positive definite, i.e. whether `K` has the
 //! inertia of a minimum (the Newton iteration's inertia correction). The elimination meets
 //! barrier terms up to `1e13` times larger than the rest of `Q` and loses accuracy to them, so a
