@@ -99,3 +99,21 @@ def test_zone_layouts_are_seeded_and_valid():
         for (a, b, mu), nxt in zip(zones, zones[1:] + ((None, None, None),)):
             assert 0 <= a < b < 900.0 and ZONE_MU[0] <= mu <= ZONE_MU[1]
             assert nxt[0] is None or nxt[0] >= b + 29.9
+
+
+def test_tuned_rows_race_the_tuned_constants(tmp_path):
+    from admpcc.reproduce.plan import build_plan
+    from admpcc.reproduce.tables import row_name
+    from admpcc.runs import scenario_of
+
+    best = tmp_path / "best.toml"
+    best.write_text("[controller.mpcc]\nq = [2.0, 900.0, 1500.0]\nprofile_factor = 0.9\n")
+    plan = build_plan("quick", "kart-multi", 1, ["fatrop"], 1, 0, 900.0, ("mpcc",), tuned={"mpcc": str(best)})
+    keys = {s.key for s in plan}
+    assert {"I-fatrop-mpcc", "I-fatrop-mpcc-tuned", "robust000-fatrop-mpcc-tuned"} <= keys
+    tuned = next(s for s in plan if s.key == "I-fatrop-mpcc-tuned").to_dict()
+    s = scenario_of(tuned)
+    assert s.controller.mpcc.q == (2.0, 900.0, 1500.0) and s.controller.mpcc.profile_factor == 0.9
+    assert s.controller.tuned == str(best.resolve())
+    assert scenario_of(next(s for s in plan if s.key == "I-fatrop-mpcc").to_dict()).controller.mpcc.q == (1.0, 1000.0, 250.0)
+    assert row_name({"controller": "mpcc", "spec": tuned}) == "mpcc-tuned"

@@ -273,6 +273,25 @@ def _with_tuned(table: dict, base_dir: Path | None) -> dict:
     return merged
 
 
+def tuned_changes(path) -> dict:
+    """The dotted changes (:meth:`Scenario.with_changes`) that give a scenario the settings of the
+    file ``path`` (``admpcc tune``'s ``best.toml``), and name it in ``controller.tuned``."""
+    path = Path(path).expanduser().resolve()
+    doc = _read_toml(path)
+    _table(str(path), "", doc, {"controller"})
+    out: dict = {"controller.tuned": str(path)}
+
+    def walk(table: dict, prefix: str) -> None:
+        for key, value in table.items():
+            if isinstance(value, dict):
+                walk(value, f"{prefix}{key}.")
+            elif key != "tuned":
+                out[f"{prefix}{key}"] = value
+
+    walk(doc.get("controller", {}), "controller.")
+    return out
+
+
 def parse_scenario(data: dict, name: str, source: str, base_dir: Path | None = None) -> Scenario:
     """A :class:`Scenario` from a parsed TOML document; ``source`` prefixes every error message.
 

@@ -15,7 +15,7 @@ def _fmt(v, digits=3):
 
 
 def _ended(row: dict) -> str:
-    """``crashed at 263 m``, ``spun at 262 m`` or ``unfinished`` of a table row."""
+    """``crashed at 263 m``, ``spun at 262 m``, ``unfinished`` or ``completed`` of a table row."""
     return f"{row['outcome']} at {row['failure_m']:.0f} m" if row["failure_m"] is not None else row["outcome"]
 
 
@@ -79,3 +79,28 @@ def robustness(rows: list[dict]) -> list[str]:
                    "paper's multi-surface conclusion does not carry over to other layouts as it stands.")
     return [f"**Robustness.** Completion over the seeded layouts: {'; '.join(parts)}. Most completions: "
             f"{best['controller']} ({best['solver']}).{verdict}"]
+
+
+def against_tuned(single: list[dict], robust: list[dict], solvers) -> list[str]:
+    """What the learned controllers gain over the tuned constants (``mpcc-tuned`` for Diff-MPCC,
+    ``a-mpcc-tuned`` for AD-MPCC): lap time on one surface and completion over the layouts."""
+    out = []
+    for solver in solvers:
+        t, r = _by(single, solver), {x["controller"]: x for x in robust if x["solver"] == solver}
+        parts = []
+        for learned, base in (("diff-mpcc", "mpcc-tuned"), ("ad-mpcc", "a-mpcc-tuned")):
+            a, b = t.get(learned), t.get(base)
+            if a is None or b is None:
+                continue
+            if a["outcome"] == b["outcome"] == "completed" and a["lap_s"] and b["lap_s"]:
+                ratio = a["lap_s"] / b["lap_s"]
+                parts.append(f"{learned} laps in {_fmt(ratio)} of {base}'s time ({_fmt(a['lap_s'], 2)} s against "
+                             f"{_fmt(b['lap_s'], 2)} s): {'faster' if ratio < 1.0 else 'not faster'}")
+            else:
+                parts.append(f"{learned} {_ended(a)}, {base} {_ended(b)} on one surface")
+            if learned in r and base in r:
+                parts.append(f"over the layouts {learned} completes {r[learned]['completed']}/{r[learned]['variants']}, "
+                             f"{base} {r[base]['completed']}/{r[base]['variants']}")
+        if parts:
+            out.append(f"**Against the tuned constants, {solver}.** " + "; ".join(parts) + ".")
+    return out

@@ -28,10 +28,30 @@ def add_parser(sub) -> None:
                         "are Table II's: multi-surface-10 for 10 laps)")
     r.add_argument("--race-timeout", type=arg.non_negative, default=RACE_TIMEOUT_S, metavar="S",
                    help=f"stop a race after S seconds of wall time per lap (default {RACE_TIMEOUT_S:.0f}; 0: no limit)")
+    r.add_argument("--tuned", action="append", default=[], metavar="CONTROLLER=FILE", type=_tuned,
+                   help="also race mpcc or a-mpcc with the constants of an `admpcc tune` study (its best.toml), "
+                        "as the row CONTROLLER-tuned; repeat for both")
     r.add_argument("--quick", action="store_true",
                    help="1 lap and 2 layouts: a first look in a few minutes (--laps and --variants still win)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=main)
+
+
+def _tuned(text: str) -> tuple[str, str]:
+    """``CONTROLLER=FILE`` of ``--tuned``, the file checked to be a settings file."""
+    import argparse
+
+    from ..scenarios import ScenarioError, tuned_changes
+    from .paper import TUNED
+
+    name, _, path = text.partition("=")
+    if name not in TUNED or not path:
+        raise argparse.ArgumentTypeError(f"must be CONTROLLER=FILE with CONTROLLER one of {', '.join(TUNED)}, got {text!r}")
+    try:
+        tuned_changes(path)
+    except ScenarioError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return name, path
 
 
 def main(args) -> int:
@@ -47,7 +67,7 @@ def main(args) -> int:
             read_sidecar(args.model)
         path = reproduce(args.out, laps, solvers, variants, args.seed, args.executor, args.workers, args.scheduler,
                          args.slurm, multi=args.multi, model=args.model, progress=not args.quiet,
-                         timeout_per_lap_s=args.race_timeout)
+                         timeout_per_lap_s=args.race_timeout, tuned=dict(args.tuned))
     except (ExecutorError, LookupError, ValueError, OSError) as e:
         print(f"admpcc reproduce: {e}", file=sys.stderr)
         return 2

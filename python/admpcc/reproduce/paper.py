@@ -5,6 +5,11 @@ absolute seconds do not compare; ratios against the same plant's MPCC and the ou
 """
 
 CONTROLLERS = ("mpcc", "a-mpcc", "diff-mpcc", "ad-mpcc")
+TUNED = ("mpcc", "a-mpcc")
+"""The controllers a reproduction may add with tuned constants (``admpcc tune``), as rows
+``NAME-tuned``: the baseline the learned controllers are measured against."""
+ORDER = (*CONTROLLERS, *(f"{c}-tuned" for c in TUNED))
+"""The order of a reproduction's rows."""
 
 TABLE_I = {  # single surface, 10 laps: average lap time s, mean vx m/s, mean |offset| m, compute ms
     "mpcc": {"lap_s": 75.57, "vx": 11.383, "offset_m": 1.953, "compute_ms": 20.45},

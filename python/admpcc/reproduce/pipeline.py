@@ -41,7 +41,7 @@ def _figures(results: dict, table: str, solver: str, out: Path, lap: int | None)
             log_path = out / "runs" / key / "run.mcap"
             if log_path.is_file():
                 log = read_log(log_path)
-                runs.append((s["controller"], lap_only(log, lap) if lap and s["completed_laps"] >= lap else log))
+                runs.append((tables.row_name(s), lap_only(log, lap) if lap and s["completed_laps"] >= lap else log))
     runs = [(label, log) for label, log in runs if log.n_steps]
     if not runs:
         return []
@@ -61,16 +61,18 @@ def reproduce(out="runs/reproduce", laps: int = 10, solvers=SOLVERS, variants: i
               executor: str = "dask", workers: int | None = None, scheduler: str | None = None, slurm=None,
               single: str = "single-surface", multi: str = "multi-surface", controllers=paper.CONTROLLERS,
               model: str | None = None, progress: bool = True,
-              timeout_per_lap_s: float | None = RACE_TIMEOUT_S) -> Path:
+              timeout_per_lap_s: float | None = RACE_TIMEOUT_S, tuned: dict | None = None) -> Path:
     """Run the plan (:func:`admpcc.reproduce.plan.build_plan`) and write the report; returns the
-    path of ``report.md``."""
+    path of ``report.md``. ``tuned``: controller (``mpcc``, ``a-mpcc``) -> the ``best.toml`` of
+    its ``admpcc tune`` study, raced as the row ``NAME-tuned`` beside the paper's four."""
     if laps < 1 or variants < 0 or seed < 0 or (timeout_per_lap_s is not None and timeout_per_lap_s < 0):
         raise ValueError(f"--laps must be >= 1, --variants, --seed and --race-timeout >= 0, got {laps}, {variants}, "
                          f"{seed} and {timeout_per_lap_s}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     started, when = time.perf_counter(), now()
-    plan = build_plan(single, multi, laps, list(solvers), variants, seed, _lap_length(multi), controllers, model)
+    plan = build_plan(single, multi, laps, list(solvers), variants, seed, _lap_length(multi), controllers, model,
+                      tuned)
 
     specs = [{**spec.to_dict(), "plots": spec.log} for spec in plan]
     results = run_all(specs, out, executor, workers, scheduler, slurm, progress, timeout_per_lap_s)
@@ -104,6 +106,11 @@ def reproduce(out="runs/reproduce", laps: int = 10, solvers=SOLVERS, variants: i
            f"{ZONE_LENGTH_M[0]:.0f}-{ZONE_LENGTH_M[1]:.0f} m long, at least {ZONE_GAP_M:.0f} m apart, "
            f"peak friction uniform in [{ZONE_MU[0]}, {ZONE_MU[1]}], mu 1.2 elsewhere; seeds {seed}..{seed + variants - 1}.",
            "", tables.markdown_robustness(rob), "", *analysis.robustness(rob), ""]
+    if tuned:
+        md += ["## Against the tuned constants", "",
+               "Rows `NAME-tuned` race the constant settings found by `admpcc tune` ("
+               + ", ".join(f"`{c}`: {p}" for c, p in tuned.items()) + "), tuned on scenarios and layout seeds "
+               "apart from these.", "", *analysis.against_tuned(t1, rob, solvers), ""]
     if failed:
         md += ["## Races that did not run", "", *[f"- `{k}`: {why}" for k, why in sorted(failed.items())], ""]
     path = out / "report.md"

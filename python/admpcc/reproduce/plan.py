@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..layouts import zone_layout
-from ..scenarios import load_scenario
+from ..scenarios import load_scenario, tuned_changes
 from .paper import CONTROLLERS
 
 
@@ -22,7 +22,9 @@ class RaceSpec:
     name or a TOML path), controller, solver, laps, ``zones`` ((start_m, end_m, mu), replacing
     the scenario's; ``None`` keeps them), ``variant`` (robustness only), ``model`` (PaIML model
     folder, ``None``: the track's shipped one), ``log`` (write ``run.mcap`` and the race's plots), ``grip``
-    (``none``: the paper's adaptive controllers plan with the MHE's estimate alone)."""
+    (``none``: the paper's adaptive controllers plan with the MHE's estimate alone), ``name`` (the
+    row's name where it is not the controller's: ``mpcc-tuned``), ``changes`` (dotted scenario
+    changes: a tuned controller's settings)."""
 
     key: str
     table: str
@@ -35,27 +37,33 @@ class RaceSpec:
     model: str | None = None
     log: bool = True
     grip: str = "none"
+    name: str | None = None
+    changes: dict | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
 def build_plan(single: str, multi: str, laps: int, solvers, variants: int, seed: int, multi_length_m: float,
-               controllers=CONTROLLERS, model: str | None = None) -> list[RaceSpec]:
+               controllers=CONTROLLERS, model: str | None = None, tuned: dict | None = None) -> list[RaceSpec]:
     """Table I (``single``, ``laps`` laps), Table II (``multi``, its own laps: 1 for the paper's,
     10 for ``multi-surface-10``) and ``variants`` robustness layouts of ``multi`` (1 lap), every
-    controller with every solver."""
-
+    controller with every solver; ``tuned`` (controller -> ``best.toml`` of ``admpcc tune``) adds
+    that controller with the tuned settings as the row ``NAME-tuned``."""
+    rows = [(c, c, None) for c in controllers]
+    rows += [(f"{c}-tuned", c, tuned_changes(path)) for c, path in (tuned or {}).items()]
     multi_laps = load_scenario(multi).laps
     plan = []
     for solver in solvers:
-        for c in controllers:
-            plan.append(RaceSpec(f"I-{solver}-{c}", "I", single, c, solver, laps, model=model))
-            plan.append(RaceSpec(f"II-{solver}-{c}", "II", multi, c, solver, multi_laps, model=model))
+        for name, c, changes in rows:
+            extra = {"model": model, "name": name if name != c else None, "changes": changes}
+            plan.append(RaceSpec(f"I-{solver}-{name}", "I", single, c, solver, laps, **extra))
+            plan.append(RaceSpec(f"II-{solver}-{name}", "II", multi, c, solver, multi_laps, **extra))
     for v in range(variants):
         zones = zone_layout(multi_length_m, np.random.default_rng(seed + v))
         for solver in solvers:
-            for c in controllers:
-                plan.append(RaceSpec(f"robust{v:03d}-{solver}-{c}", "robust", multi, c, solver, 1, zones=zones,
-                                     variant=v, model=model, log=False))
+            for name, c, changes in rows:
+                plan.append(RaceSpec(f"robust{v:03d}-{solver}-{name}", "robust", multi, c, solver, 1, zones=zones,
+                                     variant=v, model=model, log=False, name=name if name != c else None,
+                                     changes=changes))
     return plan

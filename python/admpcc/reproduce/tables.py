@@ -15,8 +15,13 @@ ROBUST_COLUMNS = ("controller", "solver", "variants", "completed", "completion_r
                   "failed_m", "unfinished")
 
 
+def row_name(summary: dict) -> str:
+    """The row of a race: its controller, or the name its spec gives (``mpcc-tuned``)."""
+    return summary.get("spec", {}).get("name") or summary["controller"]
+
+
 def _row(summary: dict, paper_table: dict) -> dict:
-    c, ms = summary["controller"], summary["compute_ms"]
+    c, ms = row_name(summary), summary["compute_ms"]
     ref = paper_table.get(c) or {}
     return {"controller": c, "solver": summary["solver"], "completed_laps": summary["completed_laps"],
             "laps": summary["laps_requested"], "outcome": outcome(summary), "failure_m": failure_m(summary),
@@ -39,7 +44,7 @@ def table_rows(summaries: list[dict], paper_table: dict) -> list[dict]:
         done = r["outcome"] == "completed"
         for key, ref in (("lap_ratio", "lap_s"), ("offset_ratio", "offset_m")):
             r[key] = r[ref] / b[ref] if b and done and r[ref] is not None and b[ref] else None
-    order = {c: i for i, c in enumerate(paper.CONTROLLERS)}
+    order = {c: i for i, c in enumerate(paper.ORDER)}
     return sorted(rows, key=lambda r: (r["solver"], order.get(r["controller"], 99)))
 
 
@@ -51,12 +56,13 @@ def robustness_rows(summaries: list[dict], unfinished: list[dict] = ()) -> list[
     count as not completed)."""
     groups: dict = {}
     for s in summaries:
-        groups.setdefault((s["controller"], s["solver"]), []).append(s)
+        groups.setdefault((row_name(s), s["solver"]), []).append(s)
     stopped: dict = {}
     for spec in unfinished:
-        groups.setdefault((spec["controller"], spec["solver"]), [])
-        stopped.setdefault((spec["controller"], spec["solver"]), []).append(spec["variant"])
-    order = {c: i for i, c in enumerate(paper.CONTROLLERS)}
+        name = spec.get("name") or spec["controller"]
+        groups.setdefault((name, spec["solver"]), [])
+        stopped.setdefault((name, spec["solver"]), []).append(spec["variant"])
+    order = {c: i for i, c in enumerate(paper.ORDER)}
     rows = []
     for (c, solver), group in sorted(groups.items(), key=lambda kv: (kv[0][1], order.get(kv[0][0], 99))):
         done = [s for s in group if outcome(s) == "completed"]
