@@ -86,13 +86,14 @@ def _race(spec: dict, folder: Path) -> dict:
 
 def run_all(specs: list[dict], out, executor: str = "dask", workers: int | None = None,
             scheduler: str | None = None, slurm=None, progress: bool = True,
-            timeout_per_lap_s: float | None = RACE_TIMEOUT_S) -> dict:
+            timeout_per_lap_s: float | None = RACE_TIMEOUT_S, runner=None) -> dict:
     """Every race of ``specs``, as many at a time as the executor has workers; their summaries by
     key (a race that raised or was stopped at its time limit: ``{"error": why}``). ``None`` or 0
-    for ``timeout_per_lap_s``: no limit, each race in the worker's own process."""
-
-
-    runner = make_executor(executor, workers, scheduler, slurm)
+    for ``timeout_per_lap_s``: no limit, each race in the worker's own process. ``runner``: an
+    executor of :func:`admpcc.executors.make_executor` to use (and leave open) instead of making
+    one from ``executor`` and the rest, for callers that race again and again (a tuning study)."""
+    own = runner is None
+    runner = make_executor(executor, workers, scheduler, slurm) if own else runner
     results: dict = {}
     bar = tqdm(total=len(specs), desc="races", unit="race", disable=not progress, file=sys.stderr)
     try:
@@ -104,7 +105,8 @@ def run_all(specs: list[dict], out, executor: str = "dask", workers: int | None 
                                        for r in results.values()), refresh=False)
     finally:
         bar.close()
-        runner.close()
+        if own:
+            runner.close()
     return results
 
 

@@ -33,6 +33,7 @@ import optuna
 
 from .._sim import Track
 from ..defaults import Q_HIGH, Q_LOW, RACE_TIMEOUT_S
+from ..executors import ExecutorError, make_executor
 from ..layouts import zone_layout
 from ..runs import run_all
 from ..scenarios import load_scenario
@@ -116,16 +117,15 @@ def changes(params: dict) -> dict:
             "controller.mpcc.profile_factor": params["profile_factor"]}
 
 
-def evaluate(spec: StudySpec, params: dict, out: Path, executor: str = "serial", workers: int | None = None,
-             scheduler: str | None = None, slurm=None, timeout_per_lap_s: float | None = RACE_TIMEOUT_S) -> dict:
-    """Race ``params`` on every race of ``spec``: ``{"cost", "races": {name: cost and outcome}}``.
-    A race that raised or was stopped at its time limit costs its whole distance at the crawl."""
+def evaluate(spec: StudySpec, params: dict, out: Path, runner, timeout_per_lap_s: float | None = RACE_TIMEOUT_S) -> dict:
+    """Race ``params`` on every race of ``spec`` on the executor ``runner``: ``{"cost", "races":
+    {name: cost and outcome}}``. A race that raised or was stopped at its time limit costs its
+    whole distance at the crawl."""
     folder = out / "races" / _params_key(params)
     races = spec.races()
     specs = [{**r, "key": r["name"], "controller": spec.controller, "solver": spec.solver, "log": False,
               "changes": changes(params)} for r in races]
-    results = run_all(specs, folder, executor, workers, scheduler, slurm, progress=False,
-                      timeout_per_lap_s=timeout_per_lap_s)
+    results = run_all(specs, folder, progress=False, timeout_per_lap_s=timeout_per_lap_s, runner=runner)
     costs = {}
     for race in specs:
         s = results[race["key"]]
@@ -185,7 +185,7 @@ def run_study(spec: StudySpec, out, storage: str | None = None, executor: str = 
 
     def objective(trial: optuna.Trial) -> float:
         params = {k: trial.suggest_float(k, lo, hi, log=log) for k, (lo, hi, log) in SPACE.items()}
-        result = evaluate(spec, params, out, executor, workers, scheduler, slurm, timeout_per_lap_s)
+        result = evaluate(spec, params, out, runner, timeout_per_lap_s)
         trial.set_user_attr("races", result["races"])
         return result["cost"]
 
@@ -197,7 +197,13 @@ def run_study(spec: StudySpec, out, storage: str | None = None, executor: str = 
             print(f"tune {spec.controller}: {len(completed(study))}/{spec.trials} trials, best {best:.3f} s per lap, "
                   f"{time.perf_counter() - started:.0f} s", flush=True)
 
-    remaining = spec.trials - len(completed(study))
-    if remaining > 0:
-        study.optimize(objective, n_trials=None, callbacks=[stop_when_done], catch=())
+    if len(completed(study)) < spec.trials:
+        try:
+            runner = make_executor(executor, workers, scheduler, slurm)
+        except ExecutorError as e:
+            raise TuneError(str(e)) from None
+        try:
+            study.optimize(objective, n_trials=None, callbacks=[stop_when_done], catch=())
+        finally:
+            runner.close()
     return study
