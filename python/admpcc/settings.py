@@ -252,9 +252,3 @@ def apply_changes(data: dict, changes: dict[str, Any]) -> dict:
             raise SettingsError("", f"unknown key {key}")
         where[name] = to_dict(value) if dataclasses.is_dataclass(value) else value
     return out
-
-
-def with_changes(obj: T, changes: dict[str, Any]) -> T:
-    """``obj`` with the fields named by dotted ``changes`` keys (``"mpcc.solver"``) replaced,
-    checked as :func:`from_dict` checks a file."""
-    return from_dict(type(obj), apply_changes(to_dict(obj), changes))
