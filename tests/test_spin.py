@@ -98,3 +98,15 @@ def test_a_race_that_turns_round_ends_spun_where_it_turned(wide_circle, tmp_path
     assert summary["failure_reason"].startswith(f"spun at {summary['failure_m']:.0f} m")
     assert "against the track" in summary["failure_reason"]
     assert read_log(tmp_path / "run.mcap").summary["outcome"] == "spun"
+
+
+@pytest.mark.slow
+def test_realtime_runs_the_plant_against_the_wall_clock(wide_circle):
+    import time
+
+    scenario = parse_scenario({"track": str(wide_circle), "vx0": 4.0, "laps": 1}, "wide", "test")
+    started = time.perf_counter()
+    summary, *_ = run_race(scenario, progress=False, controller_factory=lambda track: TurnAround(), realtime=True)
+    wall = time.perf_counter() - started
+    assert summary["realtime"] and summary["overruns"] >= 0
+    assert wall >= summary["time_s"] - DT  # one period of wall time per period simulated
