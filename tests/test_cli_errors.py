@@ -108,6 +108,17 @@ CASES = {
     "report --lap 0": (["report", "{tmp}/folder", "--lap", "0"], "argument --lap: must be a positive integer", {}),
     "report --out a file": (["report", "{tmp}/folder", "--out", "{tmp}/afile"],
                             "argument --out: {tmp}/afile is a file, not a folder", {}),
+    "tune run --trials 0": (["tune", "run", "--controller", "mpcc", "--scenarios", "quick", "--trials", "0",
+                             "--out", "{tmp}/t"], "argument --trials: must be a positive integer, got 0", {}),
+    "tune run --controller ad-mpcc": (["tune", "run", "--controller", "ad-mpcc", "--trials", "1", "--out", "{tmp}/t"],
+                                      "argument --controller: invalid choice: 'ad-mpcc'", {}),
+    "tune run unknown scenario": (["tune", "run", "--controller", "mpcc", "--scenarios", "nosuch", "--trials", "1",
+                                   "--out", "{tmp}/t"], "unknown scenario 'nosuch'", {}),
+    "tune run bad storage": (["tune", "run", "--controller", "mpcc", "--scenarios", "quick", "--trials", "1",
+                              "--out", "{tmp}/t", "--storage", "nosuchdb://x"], "--storage 'nosuchdb://x'", {}),
+    "tune run --out a file": (["tune", "run", "--controller", "mpcc", "--scenarios", "quick", "--trials", "1",
+                               "--out", "{tmp}/afile"], "argument --out: {tmp}/afile is a file, not a folder", {}),
+    "tune info not a study": (["tune", "info", "{tmp}/folder"], "{tmp}/folder: no study here", {}),
 }
 NEEDS_TRACK = {
     "diff optimize --theta beyond the lap": (["diff", "optimize", "--theta", "5000"],

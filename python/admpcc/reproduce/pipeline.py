@@ -92,7 +92,8 @@ def reproduce(out="runs/reproduce", laps: int = 10, solvers=SOLVERS, variants: i
           f"Made by `admpcc reproduce` ({code_version()}) on {when}, {wall / 60:.1f} min on {m['cpu']} "
           f"({m['cores']} cores), executor {executor}. Solvers: {', '.join(solvers)}. The paper's plant is a "
           "29-state multi-body model and ours the dynamic bicycle of SPEC §1: compare the ratios and the "
-          "outcomes, not the seconds.", "",
+          "outcomes, not the seconds. Each control step has its deadline (`[controller] deadline_ms`); a "
+          "race with late steps (the tables' failures / late) depends on how fast this machine was then.", "",
           f"## Table I: single surface, {laps} lap(s) ({single})", "", tables.markdown_table(t1), "",
           *analysis.single_surface(t1, solvers), ""]
     for solver in solvers:

@@ -9,8 +9,9 @@ from ..report import cell
 from . import paper
 
 TABLE_COLUMNS = ("controller", "solver", "completed_laps", "laps", "outcome", "failure_m", "lap_s", "vx", "offset_m",
-                 "max_offset_m", "compute_mean_ms", "compute_median_ms", "compute_p99_ms", "solver_failures", "steps",
-                 "lap_ratio", "offset_ratio", "paper_lap_s", "paper_offset_m", "paper_lap_ratio", "paper_offset_ratio")
+                 "max_offset_m", "compute_mean_ms", "compute_median_ms", "compute_p99_ms", "solver_failures",
+                 "late_steps", "steps", "lap_ratio", "offset_ratio", "paper_lap_s", "paper_offset_m", "paper_lap_ratio",
+                 "paper_offset_ratio")
 ROBUST_COLUMNS = ("controller", "solver", "variants", "completed", "completion_rate", "mean_lap_s_completed",
                   "failed_m", "unfinished")
 
@@ -28,7 +29,8 @@ def _row(summary: dict, paper_table: dict) -> dict:
             "lap_s": summary["avg_lap_time_s"], "vx": summary["avg_vx_mps"], "offset_m": summary["avg_lateral_offset_m"],
             "max_offset_m": summary["max_lateral_offset_m"], "compute_mean_ms": ms["mean"],
             "compute_median_ms": ms["median"], "compute_p99_ms": ms["p99"],
-            "solver_failures": summary["solver_failures"], "steps": summary["steps"],
+            "solver_failures": summary["solver_failures"], "late_steps": summary.get("late_steps"),
+            "steps": summary["steps"],
             "paper_lap_s": ref.get("lap_s"), "paper_offset_m": ref.get("offset_m"),
             "paper_lap_ratio": paper.ratio(paper_table, c, "lap_s"),
             "paper_offset_ratio": paper.ratio(paper_table, c, "offset_m")}
@@ -81,7 +83,7 @@ def robustness_rows(summaries: list[dict], unfinished: list[dict] = ()) -> list[
 def markdown_table(rows: list[dict]) -> str:
     """Table I or II as Markdown: our numbers, then the paper's and the ratios beside them."""
     head = ("| controller | solver | laps | ended | lap [s] | mean vx [m/s] | mean / max offset [m] | "
-            "compute mean / median / p99 [ms] | failures | lap / MPCC (paper) | offset / MPCC (paper) | paper lap [s] |")
+            "compute mean / median / p99 [ms] | failures / late | lap / MPCC (paper) | offset / MPCC (paper) | paper lap [s] |")
     lines = [head, "|---|---|" + "---:|" * 10]
     for r in rows:
         crash = f"{r['outcome']} at {r['failure_m']:.0f} m" if r["outcome"] in ("crashed", "spun") else \
@@ -91,7 +93,7 @@ def markdown_table(rows: list[dict]) -> str:
             f"| {r['controller']} | {r['solver']} | {r['completed_laps']}/{r['laps']} | {crash} | {cell(r['lap_s'])} | "
             f"{cell(r['vx'], 3)} | {cell(r['offset_m'], 3)} / {cell(r['max_offset_m'], 2)} | "
             f"{cell(r['compute_mean_ms'])} / {cell(r['compute_median_ms'])} / {cell(r['compute_p99_ms'])} | "
-            f"{r['solver_failures']} | {cell(r['lap_ratio'], 3)} ({cell(r['paper_lap_ratio'], 3)}) | "
+            f"{r['solver_failures']} / {cell(r['late_steps'])} | {cell(r['lap_ratio'], 3)} ({cell(r['paper_lap_ratio'], 3)}) | "
             f"{cell(r['offset_ratio'], 3)} ({cell(r['paper_offset_ratio'], 3)}) | {paper_lap} |")
     return "\n".join(lines)
 
