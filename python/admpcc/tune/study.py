@@ -12,7 +12,8 @@ constant that crashes one layout in ten is worse than a slightly slower one that
 
 Optuna's TPE sampler (seeded) proposes the parameters; the study lives in an Optuna storage
 (``sqlite:///OUT/study.db`` by default, any database URL Optuna takes), so that a run that is
-killed resumes where it stopped and several ``admpcc tune run`` processes share one study. A
+killed resumes where it stopped and several ``admpcc tune run`` processes share one study (give
+each its own ``--seed``, or their samplers propose the same first trials). A
 trial whose process died (no heartbeat for :data:`GRACE_S`) is failed and tried once more by the
 next trial that starts, and the study stops once it holds ``trials`` completed trials. A race's
 folder is named by its parameters, so a retried trial reuses the races that had finished.
@@ -154,8 +155,12 @@ def open_study(spec: StudySpec, storage: str, name: str, heartbeat_s: int = HEAR
     sampler = optuna.samplers.TPESampler(seed=spec.seed, multivariate=True)
     study = optuna.create_study(storage=rdb, study_name=name, direction="minimize", sampler=sampler,
                                 load_if_exists=True)
+    # What the trials race must agree; the trials to reach and the sampler's seed may differ (a
+    # study continued to more trials, several processes each with its own seed).
+    free = ("trials", "seed")
     recorded = study.user_attrs.get("spec")
-    mine = json.loads(json.dumps(spec.__dict__))
+    recorded = None if recorded is None else {k: v for k, v in recorded.items() if k not in free}
+    mine = {k: v for k, v in json.loads(json.dumps(spec.__dict__)).items() if k not in free}
     if recorded is None:
         study.set_user_attr("spec", mine)
     elif recorded != mine:
