@@ -1,74 +1,19 @@
-"""Scenarios: the track, its surface, the start, the length of the run, and controller settings.
-
-Built in (see :data:`BUILTIN_SCENARIOS`): ``quick`` (one lap of the project's own ``kart`` track
-at mu 1.2; the quick-start default), ``kart-multi`` (the same with the track's default surface
-layout of slippery zones) and the paper's two scenarios
-``single-surface`` and ``multi-surface`` (SPEC section 6, Oschersleben x 0.25), and
-``multi-surface-10``: the multi-surface zones on each of 10 laps, where a controller that
-remembers the slippery zones can brake for them from lap 2 on (:mod:`admpcc.grip`).
-
-A custom scenario is a TOML file; every key is optional except ``track``::
-
-    description = "free text"
-    track = "kart"          # a track name, or a CSV path (relative to this file)
-    scale = 1.0             # positions (and CSV widths) are multiplied by this
-    half_width = 4.0        # metres centre line -> either edge; default: the CSV's widths
-    vx0 = 10.0              # initial speed, m/s, at theta = 0 on the centre line
-    laps = 1
-    dt = 0.05               # control period, s
-
-    [surface]               # default: the track's NAME.surface.toml, else mu 1.2 everywhere
-    mu = 1.2                # peak friction outside the zones
-    [[surface.zones]]       # per lap, must not overlap, do not wrap over the start line
-    start_m = 250.0         # metres along the (scaled) centre line ...
-    end_m = 300.0
-    mu = 0.75
-    [[surface.zones]]
-    start_frac = 0.8        # ... or fractions of the lap length
-    end_frac = 0.9
-    mu = 0.7
-
-    [controller]            # admpcc.controllers.ControllerSettings
-    mu = 0.7                # peak friction mpcc and diff-mpcc plan with (default: eta_gt's 1.2)
-    [controller.mpcc]       # any field of admpcc.mpcc.MPCCConfig
-    solver = "ipopt"        # or "fatrop" (default: admpcc.defaults.SOLVER)
-    T_h = 20                # MPCC horizon, stages
-    q = [2.0, 800.0, 300.0]  # q_c, q_l, q_v of mpcc and a-mpcc (default: admpcc.defaults.Q0)
-    [controller.mhe]        # any field of admpcc.estimation.MHEConfig (a-mpcc, ad-mpcc)
-    T = 10                  # window length, samples
-    prior = "paper"         # its centre: "paper" (eta_gt), "identified" or "map"
-    [controller.grip]       # any field of admpcc.grip.GripSettings (a-mpcc, ad-mpcc)
-    mode = "map"            # a friction map (default) or "none" (the paper's)
-    margin = 1.0            # the map's cautious value: mean - margin x its standard error
-    [controller.paiml]      # admpcc.paiml.PaimlSettings (diff-mpcc, ad-mpcc)
-    model = "models/mine"   # model folder (default: the paper model on its track, else any-track)
-    q_period = 1            # control steps between two predictions of q
-
-The MPCC's stage is the control period: ``controller.mpcc.dt`` is always ``dt`` (a file that sets
-it to anything else is refused). A track's surface layout file (``tracks/kart.surface.toml``) has
-the same ``[surface]`` table; its metre zones refer to the unscaled track and are scaled with it.
-Unknown keys and bad values raise :class:`ScenarioError` naming the file and the field.
-
-:meth:`Scenario.to_dict` gives the scenario as the document it is read from (every setting
-written out), :func:`parse_scenario` reads it back to an equal scenario, and
-:meth:`Scenario.with_changes` applies dotted changes (``{"controller.mpcc.solver": "ipopt"}``),
-checked as a file's: what ``admpcc race``'s options and a planned race's spec change.
-"""
+"""The scenario (:class:`Scenario`) and how it is read from a TOML document (:func:`parse_scenario`);
+the file format is the package's docstring (:mod:`admpcc.scenarios`)."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from . import settings as check
-from . import tracks
-from .controllers.settings import ControllerSettings
-from .defaults import DT, MHE_MULTI, MHE_SINGLE, MU_GT
+from .. import settings as check
+from .. import tracks
+from ..controllers.settings import ControllerSettings
+from ..defaults import DT, MU_GT
 
 
 class ScenarioError(ValueError):
@@ -356,89 +301,3 @@ def _read_toml(path: Path) -> dict:
         raise ScenarioError(f"{path}: file not found") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
-
-
-# -- built-ins -------------------------------------------------------------------------------------
-
-_PAPER = {"track": "Oschersleben", "scale": 0.25, "half_width": 4.0, "dt": DT}
-# SPEC §4's MHE defaults (T, c, sigma) for one surface and for several.
-_MHE_SINGLE = {"controller": {"mhe": dict(MHE_SINGLE)}}
-_MHE_MULTI = {"controller": {"mhe": dict(MHE_MULTI)}}
-
-#: The built-in scenarios as TOML-shaped documents, validated by the same parser as files.
-BUILTIN_SCENARIOS: dict[str, dict] = {
-    "quick": {
-        "description": "Quick start: one lap of the project's kart track, mu 1.2 everywhere",
-        "track": "kart",
-        "vx0": 8.0,
-        "laps": 1,
-        "surface": {"mu": 1.2},
-        **_MHE_SINGLE,
-    },
-    "kart-multi": {
-        "description": "One lap of the kart track with its default slippery zones",
-        "track": "kart",
-        "vx0": 8.0,
-        "laps": 1,
-        **_MHE_MULTI,
-    },
-    "single-surface": {
-        **_PAPER,
-        "description": "Paper scenario: Oschersleben x 0.25, mu 1.2 everywhere, 10 laps",
-        "vx0": 10.0,
-        "laps": 10,
-        "surface": {"mu": 1.2},
-        **_MHE_SINGLE,
-    },
-    "multi-surface": {
-        **_PAPER,
-        "description": "Paper scenario: Oschersleben x 0.25 with two slippery zones, 1 lap",
-        "vx0": 12.0,
-        "laps": 1,
-        "surface": {
-            "mu": 1.2,
-            "zones": [
-                {"start_m": 250.0, "end_m": 300.0, "mu": 0.75},
-                {"start_m": 750.0, "end_m": 850.0, "mu": 0.70},
-            ],
-        },
-        **_MHE_MULTI,
-    },
-}
-BUILTIN_SCENARIOS["multi-surface-10"] = {
-    **BUILTIN_SCENARIOS["multi-surface"],
-    "description": "The paper's multi-surface zones on every lap of 10 (grip memory, admpcc.grip)",
-    "laps": 10,
-}
-
-
-OVERRIDES = {"track": "track", "scale": "scale", "laps": "laps", "solver": "controller.mpcc.solver",
-             "model": "controller.paiml.model", "grip": "controller.grip.mode",
-             "mhe_prior": "controller.mhe.prior", "zones": "surface.zones"}
-"""What ``admpcc race``'s options and a planned race's spec (:mod:`admpcc.runs`) may change in
-a scenario, by their name there, and the field each sets (``zones``: ``(start_m, end_m, mu)``)."""
-
-
-def load_with(name_or_file: str | os.PathLike, **overrides) -> Scenario:
-    """:func:`load_scenario` with the :data:`OVERRIDES` given (None leaves a field as it is)."""
-    scenario = load_scenario(name_or_file)
-    unknown = sorted(set(overrides) - set(OVERRIDES))
-    if unknown:
-        raise ScenarioError(f"unknown override {unknown[0]} (allowed: {', '.join(OVERRIDES)})")
-    changes = {OVERRIDES[k]: (zone_tables(v) if k == "zones" else v) for k, v in overrides.items() if v is not None}
-    return scenario.with_changes(changes) if changes else scenario
-
-
-def load_scenario(name_or_file: str | os.PathLike) -> Scenario:
-    """A built-in scenario by name, or one read from a TOML file."""
-    if isinstance(name_or_file, str) and name_or_file in BUILTIN_SCENARIOS:
-        return parse_scenario(
-            BUILTIN_SCENARIOS[name_or_file], name_or_file, f"built-in scenario {name_or_file!r}"
-        )
-    path = Path(name_or_file).expanduser()
-    if path.suffix != ".toml" and not path.is_file():
-        raise ScenarioError(
-            f"unknown scenario {str(name_or_file)!r}: not a built-in "
-            f"({', '.join(BUILTIN_SCENARIOS)}) and not a .toml file"
-        )
-    return parse_scenario(_read_toml(path), path.stem, str(path), base_dir=path.parent)
