@@ -302,3 +302,15 @@ def test_a_change_is_checked_as_a_file_is():
         s.with_changes({"controller.mpcc.T_h": 0})
     with pytest.raises(ScenarioError, match="unknown key controller.mpcc.horizon"):
         s.with_changes({"controller.mpcc.horizon": 20})
+
+
+def test_the_readmes_scenario_file_loads(tmp_path):
+    """The scenario file the README shows is a valid one, with the values it says."""
+    import re
+
+    block = re.search(r"```toml\n(.*?)```", (REPO / "README.md").read_text(), re.S).group(1)
+    s = load_scenario(write(tmp_path, block))
+    assert (s.track, s.laps, s.dt, s.controller.mpcc.solver, s.controller.mpcc.q) == ("kart", 1, 0.05, "ipopt",
+                                                                                       (2.0, 800.0, 300.0))
+    assert s.controller.mhe == MHEConfig(T=5, c=0.6, sigma=0.2) and s.controller.grip.mode == "map"
+    assert s.controller.paiml.q_period == 1 and s.zones_m(915.0) == ((250.0, 300.0, 0.75),)
