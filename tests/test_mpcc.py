@@ -294,13 +294,33 @@ def test_after_a_horizon_of_failures_the_plan_starts_again_from_the_car(stadium,
 
 
 def test_iteration_limit_counts_failures_and_never_returns_nan(stadium):
-    mpcc = MPCC(stadium, MPCCConfig(max_iter=1))
+    # An iterate that breaks the constraint rows (here: by more than 1e-12) is no plan.
+    mpcc = MPCC(stadium, MPCCConfig(max_iter=1, accept_violation=1e-12))
     x0, y0, phi0 = stadium.pose(0.0)
     x = np.array([x0, y0, phi0, 10.0, 0, 0, 0])
     mpcc.reset(x, 0.0)
     for k in range(3):
         res = mpcc.solve(x, 0.5 * k, eta=ETA)
-        assert not res.success and res.failures == k + 1 and np.all(np.isfinite(res.u0))
+        assert not res.success and not res.capped and res.failures == k + 1 and np.all(np.isfinite(res.u0))
+    assert mpcc.capped == 0
+
+
+def test_a_solve_stopped_at_its_limit_uses_an_iterate_that_holds_the_rows(stadium):
+    mpcc = MPCC(stadium, MPCCConfig(max_iter=2, accept_violation=1e9))
+    x0, y0, phi0 = stadium.pose(0.0)
+    x = np.array([x0, y0, phi0, 10.0, 0, 0, 0])
+    mpcc.reset(x, 0.0)
+    shifted = mpcc.plan_vector()
+    res = mpcc.solve(x, 0.0, eta=ETA)
+    assert res.capped and res.success and res.failures == 0 and mpcc.capped == 1
+    assert res.iterations >= 2
+    np.testing.assert_array_equal(mpcc.plan_vector(), mpcc._res["x"])  # the solver's iterate, not the guess
+    assert not np.allclose(mpcc.plan_vector(), shifted)
+    assert mpcc.plan_multipliers() is None  # no optimum: no sensitivities from it
+    converged = MPCC(stadium, MPCCConfig())
+    converged.reset(x, 0.0)
+    done = converged.solve(x, 0.0, eta=ETA)
+    assert done.success and not done.capped and converged.capped == 0
 
 
 def test_warm_start_is_the_previous_plan_shifted_by_one_stage(stadium, fatrop):

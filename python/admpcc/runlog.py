@@ -80,7 +80,9 @@ STEP_SCHEMAS: dict[str, tuple[str, dict]] = {
         **_numbers(("theta", "progress", "lateral_offset"), ("m", "m since the start", "m, left > 0"))["properties"],
         "lap": {"type": "integer", "description": "laps completed so far"},
         **_flags(("lap_completed", "crashed"))["properties"]}}),
-    "/timing": ("admpcc.Timing", {"type": "object", "description": "ms per part of the controller's step",
+    "/timing": ("admpcc.Timing", {"type": "object", "description": "ms per part of the controller's step "
+                                  "(mpcc_cpu: the process's CPU time in the solve; far below mpcc, it waited "
+                                  "for a CPU that other processes or the host held)",
                                   "properties": {"total": {"type": "number"}, "solver_ok": {"type": "boolean"},
                                                  "late": {"type": "boolean",
                                                           "description": "the plan came after the deadline"},

@@ -5,7 +5,8 @@ or a TOML path), ``controller``, ``solver``, and where given ``track``, ``scale`
 ``zones`` ((start_m, end_m, mu) replacing the scenario's), ``model`` (the learned controllers'
 PaIML model folder), ``grip`` and ``mhe_prior`` (the adaptive controllers' friction map and MHE
 prior centre), ``changes`` (dotted scenario keys and their values, :meth:`Scenario.with_changes`);
-``log`` writes ``run.mcap`` and ``plots`` the race's figures beside it. The
+``log`` writes ``run.mcap`` and ``plots`` the race's figures beside it; ``realtime`` runs the
+plant against the wall clock. The
 summary is written last and atomically, so a race whose ``summary.json`` exists is finished and
 is not run again: an interrupted ``admpcc reproduce`` or ``admpcc sweep`` continues where it
 stopped. :mod:`admpcc.reproduce` and :mod:`admpcc.sweep` plan the races.
@@ -73,7 +74,8 @@ def _race(spec: dict, folder: Path) -> dict:
     done = folder / "summary.json"
     folder.mkdir(parents=True, exist_ok=True)
     log = folder / "run.mcap" if spec.get("log", True) else None
-    summary, *_ = run_race(scenario_of(spec), spec["controller"], progress=False, log_path=log)
+    summary, *_ = run_race(scenario_of(spec), spec["controller"], progress=False, log_path=log,
+                           realtime=bool(spec.get("realtime")))
     summary = {**summary, "solver": spec["solver"], "spec": spec}
     if log is not None and spec.get("plots"):
 

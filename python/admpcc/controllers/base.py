@@ -37,7 +37,8 @@ class Action:
     predicted and reference paths; ``timings_ms`` each part of the step; ``solver_ok`` False when
     the MPCC failed and the shifted previous plan was used; ``late`` True when the plan came after
     the step's deadline and the shifted previous plan was used instead; ``counts`` events of the
-    step that the race summary adds up (e.g. ``paiml_clamped``)."""
+    step that the race summary adds up (e.g. ``paiml_clamped``, ``mpcc_capped``: the plan is the
+    iterate of a solve stopped at its limit, :attr:`admpcc.mpcc.MPCCResult.capped`)."""
 
     u: np.ndarray
     eta: np.ndarray
@@ -90,6 +91,11 @@ class MPCCLoop:
         self.mpcc = MPCC(ref, self.settings.mpcc, self.params)
         self.deadline_s = self.settings.deadline_s
 
+    @classmethod
+    def from_scenario(cls, track, scenario, params: VehicleParams | None = None):
+        """The controller on ``track`` with the scenario's controller settings and corridor."""
+        return cls(track, scenario.controller, params, half_width=scenario.half_width)
+
     @property
     def failures(self) -> int:
         return self.mpcc.failures
@@ -104,12 +110,15 @@ class MPCCLoop:
         ``timings_ms`` its parts so far, ``eta_here`` the ``eta`` at the car that the action
         reports (default: ``eta`` itself). The step's deadline (``settings.deadline_s``) counts
         from ``started``."""
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         res = self.mpcc.solve(obs.state, obs.theta, q, eta, deadline=started + self.deadline_s)
         t1 = time.perf_counter()
-        timings = {**timings_ms, "mpcc": 1e3 * (t1 - t0), "total": 1e3 * (t1 - started)}
+        # CPU time beside wall time tells a solve that worked long from one that waited.
+        timings = {**timings_ms, "mpcc": 1e3 * (t1 - t0), "mpcc_cpu": 1e3 * (time.process_time() - cpu0),
+                   "total": 1e3 * (t1 - started)}
         used = eta if eta_here is None else eta_here
         return Action(u=res.u0, eta=np.asarray(used, dtype=float), q=np.asarray(q, dtype=float),
                       plan_xy=res.x_pred[:, :2], ref_xy=res.ref_xy, solver_ok=res.success, status=res.status,
-                      timings_ms=timings, counts=counts or {}, late=res.late)
+                      timings_ms=timings, counts={**(counts or {}), "mpcc_capped": int(res.capped)},
+                      late=res.late)
 

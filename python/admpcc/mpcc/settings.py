@@ -81,8 +81,16 @@ class MPCCConfig:
     """Generate the NLP's C code, compile it once and cache it (:mod:`admpcc.mpcc.codegen`);
     ``False`` runs CasADi's virtual machine (no compiler needed, slower; ``P_j`` needs the
     compiled library)."""
-    max_iter: int = 100
-    """Iteration limit of a solve."""
+    max_iter: int = 50
+    """Iteration limit of a solve. Warm-started solves need 5-20 iterations; a few in a
+    thousand wander for 60-100 (a nonconvex corner entry where each iteration lowers the cost a
+    little), and at about 0.4 ms an iteration on a loaded laptop-class core 100 of them pass the
+    step's default deadline (40 ms). 50 keeps the worst solve near half of it; where the limit
+    stops a solve, its iterate is the plan if it holds the constraints (``accept_violation``)."""
+    accept_violation: float = 0.02
+    """Largest violation of a constraint row (its own units: m, rad, m/s) of the iterate of a
+    solve stopped at ``max_iter`` (or ``max_wall_time``) that is still used as the plan; a worse
+    one is a failed solve (the shifted previous plan)."""
     max_wall_time: float | None = None
     """IPOPT's own limit on the wall time of one solve, s (None: none; FATROP has no such
     option). The controller's deadline (:attr:`admpcc.controllers.ControllerSettings.deadline_ms`)
@@ -104,7 +112,8 @@ class MPCCConfig:
             "tube": maybe_positive, "speed_rows": check.flag, "profile_factor": check.share,
             "terminal_lookahead": check.non_negative, "edge_slack": slack, "speed_slack": slack,
             "tyre_slack": slack, "slip_factor": check.positive, "compiled": check.flag,
-            "max_iter": check.integer(), "max_wall_time": maybe_positive, "tol": check.positive, "cost_scale": check.positive,
+            "max_iter": check.integer(), "accept_violation": check.positive, "max_wall_time": maybe_positive,
+            "tol": check.positive, "cost_scale": check.positive,
         })
         if not isinstance(self.line_settings, LineSettings):
             raise check.SettingsError("line_settings", f"must be a LineSettings, got {self.line_settings!r}")

@@ -106,7 +106,9 @@ def _clamp(value: float, bound: float) -> float:
 
 @dataclass
 class MPCCResult:
-    """One solve: first input, plan, and solver report (``failures`` counts since ``reset``)."""
+    """One solve: first input, plan, and solver report (``failures`` counts since ``reset``).
+    ``success``: the plan is the solver's (converged, or ``capped``: stopped at its limit at an
+    iterate that holds the constraint rows); else it is the shifted previous plan."""
 
     u0: np.ndarray
     v0: float
@@ -119,6 +121,7 @@ class MPCCResult:
     success: bool
     failures: int
     late: bool = False
+    capped: bool = False  # the solver stopped at its limit and its iterate was used (``success``)
 
 
 @dataclass
@@ -148,6 +151,7 @@ class MPCC:
         self._build()
         self.failures = 0
         self.late = 0
+        self.capped = 0  # plans taken from a solve stopped at its limit (_usable_at_limit)
         self._plan: _Plan | None = None
         self._multipliers = None  # (lam_x, lam_g) of the last successful solve
         self._fresh = False  # True while the plan is reset's guess, not yet shifted
@@ -233,7 +237,7 @@ class MPCC:
     def reset(self, x0, theta0: float) -> None:
         """Forget the previous plan; start from a coasting roll-out of ``x0`` along the line."""
         self._seed(x0, theta0)
-        self.failures = self.late = 0
+        self.failures = self.late = self.capped = 0
 
     def _seed(self, x0, theta0: float) -> None:
         c, n = self.config, self.config.T_h
@@ -355,11 +359,15 @@ class MPCC:
             stats, sol_x = self._buffer.stats(), self._res["x"].copy()
         else:  # a NaN measurement or estimate: not worth a solver call
             stats, sol_x = {"return_status": "non-finite parameters"}, np.full(1, np.nan)
-        success = bool(stats.get("success", False)) and bool(np.all(np.isfinite(sol_x)))
+        converged = bool(stats.get("success", False)) and bool(np.all(np.isfinite(sol_x)))
+        capped = not converged and self._usable_at_limit(stats, sol_x)
+        success = converged or capped
         late = deadline is not None and time.perf_counter() > deadline
         if success and not late:
             self._plan, self._misses = self._unpack(sol_x), 0
-            self._multipliers = (self._res["lam_x"].copy(), self._res["lam_g"].copy())
+            # A capped iterate is no optimum: its multipliers are not the sensitivities' (P_j's).
+            self._multipliers = (self._res["lam_x"].copy(), self._res["lam_g"].copy()) if converged else None
+            self.capped += capped
         else:
             self.failures += not success
             self.late += late
@@ -373,7 +381,20 @@ class MPCC:
             theta_pred=plan.z[:, NX].copy(), ref_xy=ref_xy,
             status=str(stats.get("return_status", "unknown")),
             solve_time_s=time.perf_counter() - t_start,
-            iterations=int(stats.get("iter_count", -1)), success=success, failures=self.failures, late=late)
+            iterations=int(stats.get("iter_count", -1)), success=success, failures=self.failures, late=late,
+            capped=capped)
+
+    def _usable_at_limit(self, stats: dict, sol_x: np.ndarray) -> bool:
+        """Whether a solve that stopped at its iteration limit (or IPOPT's wall time) ended at an
+        iterate whose constraint rows hold within ``config.accept_violation``: a plan as good as
+        its rows say, where the alternative is the shifted plan of the step before."""
+        c = self.config
+        at_limit = (int(stats.get("iter_count", 0)) >= c.max_iter
+                    or stats.get("return_status") in ("Maximum_Iterations_Exceeded", "Maximum_WallTime_Exceeded"))
+        if not at_limit or not np.all(np.isfinite(sol_x)):
+            return False
+        g = self._res["g"]
+        return float(np.max(np.maximum(self._lbg - g, g - self._ubg), initial=0.0)) <= c.accept_violation
 
     def _pack(self, plan: _Plan) -> np.ndarray:
         n = self.config.T_h

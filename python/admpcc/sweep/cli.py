@@ -14,7 +14,7 @@ def add_parser(sub) -> None:
     p.add_argument("--tracks", nargs="+", type=arg.names, required=True,
                    help="track names or CSV paths (space- or comma-separated), or 'all' (every track on the "
                         "search path, `admpcc tracks list`)")
-    p.add_argument("--controller", default="mpcc", choices=["mpcc", "a-mpcc", "diff-mpcc", "ad-mpcc"])
+    p.add_argument("--controller", default="mpcc", choices=["mpcc", "a-mpcc", "diff-mpcc", "ad-mpcc", "oracle"])
     p.add_argument("--scenario", default="single-surface",
                    help="built-in name (quick, kart-multi, single-surface, multi-surface) or a TOML file; "
                         "its track is replaced by each of --tracks")
@@ -33,6 +33,9 @@ def add_parser(sub) -> None:
     p.add_argument("--slurm", help="TOML file with a [slurm] table")
     p.add_argument("--out", type=arg.output_folder, default="runs/sweep",
                    help="folder for the races, sweep.csv, sweep.md and montage.png")
+    p.add_argument("--realtime", action="store_true",
+                   help="each race against the wall clock, one control period per dt (as on a car: "
+                        "measures the controller's timing without running the CPUs flat out)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=main)
 
@@ -49,7 +52,7 @@ def main(args) -> int:
             read_sidecar(args.model)
         result = sweep(args.tracks, args.controller, args.scenario, solvers, args.scale, args.laps, args.model,
                        args.out, args.executor, args.workers, args.scheduler, args.slurm, progress=not args.quiet,
-                       zones_seed=args.zones_seed, grip=args.grip)
+                       zones_seed=args.zones_seed, grip=args.grip, realtime=args.realtime)
     except (ExecutorError, LookupError, ValueError, OSError) as e:
         print(f"admpcc sweep: {e}", file=sys.stderr)
         return 2

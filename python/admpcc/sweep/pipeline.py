@@ -36,7 +36,8 @@ def _title(plan: list[SweepSpec], rows: list[dict]) -> str:
     scenario = Path(spec.scenario).name
     where = f" x {scale:g}" if scale is not None else ""
     extra = "".join([", seeded zone layouts" if spec.zones is not None else "",
-                     f", grip {spec.grip}" if spec.grip is not None else ""])
+                     f", grip {spec.grip}" if spec.grip is not None else "",
+                     ", against the wall clock" if spec.realtime else ""])
     return (f"Sweep: {spec.controller} on {len({s.track for s in plan})} track(s), scenario {scenario}{where}, "
             f"{laps if laps is not None else '?'} lap(s){extra}")
 
@@ -56,13 +57,14 @@ def sweep(tracks, controller: str = "mpcc", scenario: str = "single-surface", so
           scale: float | None = None, laps: int | None = None, model: str | None = None,
           out="runs/sweep", executor: str = "dask", workers: int | None = None, scheduler: str | None = None,
           slurm=None, progress: bool = True, zones_seed: int | None = None,
-          grip: str | None = None) -> SweepResult:
+          grip: str | None = None, realtime: bool = False) -> SweepResult:
     """The same race on each of ``tracks`` (names, CSV paths or ``"all"``) with each solver of
     ``solvers`` (``None``: the scenario's); ``scale`` and ``laps`` default to the scenario's.
-    ``zones_seed`` and ``grip`` as for :func:`~.plan.plan_sweep`. The executor arguments are
+    ``zones_seed``, ``grip`` and ``realtime`` as for :func:`~.plan.plan_sweep`. The executor arguments are
     :func:`admpcc.executors.make_executor`'s."""
     out = Path(out)
-    plan = plan_sweep(tracks, controller, scenario, solvers, scale, laps, model, zones_seed=zones_seed, grip=grip)
+    plan = plan_sweep(tracks, controller, scenario, solvers, scale, laps, model, zones_seed=zones_seed, grip=grip,
+                      realtime=realtime)
     out.mkdir(parents=True, exist_ok=True)
     results = run_sweep(plan, out, executor, workers, scheduler, slurm, progress)
     rows = table.table_rows(plan, results)

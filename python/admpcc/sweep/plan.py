@@ -34,7 +34,8 @@ class SweepSpec:
     folder of the learned controllers (None: the scenario's, else the track's shipped one); ``log``
     writes ``run.mcap`` (the montage is drawn from it); ``zones`` ((start_m, end_m, mu)) replace
     the scenario's surface zones where not None; ``grip`` the adaptive controllers' friction
-    map setting where not None (:data:`admpcc.defaults.GRIPS`).
+    map setting where not None (:data:`admpcc.defaults.GRIPS`); ``realtime`` runs the plant against
+    the wall clock (:func:`admpcc.race.run_race`), one control period per ``dt``.
     """
 
     key: str
@@ -49,6 +50,7 @@ class SweepSpec:
     log: bool = True
     zones: tuple | None = None
     grip: str | None = None
+    realtime: bool = False
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -87,7 +89,8 @@ def _key_part(text: str) -> str:
 
 def plan_sweep(tracks, controller: str, scenario: str, solvers=(None,), scale: float | None = None,
                laps: int | None = None, model: str | None = None, log: bool = True,
-               zones_seed: int | None = None, grip: str | None = None) -> list[SweepSpec]:
+               zones_seed: int | None = None, grip: str | None = None,
+               realtime: bool = False) -> list[SweepSpec]:
     """The races of a sweep: every track of ``tracks`` (:func:`resolve_tracks`) with each of
     ``solvers`` (``None``: the scenario's own). With ``zones_seed`` the k-th track's surface is
     the seeded layout of :func:`admpcc.layouts.zone_layout` (``default_rng(zones_seed +
@@ -121,7 +124,7 @@ def plan_sweep(tracks, controller: str, scenario: str, solvers=(None,), scale: f
         zones = None if zones_seed is None else _layout(path, base.scale if scale is None else scale, zones_seed + k)
         for solver in dict.fromkeys(solvers):
             plan.append(SweepSpec(f"{part}-{solver}", name, str(path), controller, scenario, solver,
-                                  scale, laps, model, log, zones, grip))
+                                  scale, laps, model, log, zones, grip, realtime))
     return plan
 
 
