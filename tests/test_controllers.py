@@ -39,6 +39,9 @@ def _check(name: str, scenario) -> None:
         assert (ctrl.grip_map is not None) == (c.grip.mode == "map")
         if ctrl.grip_map is not None:
             assert ctrl.grip_map.settings == c.grip
+    elif name == "oracle":  # the true surface, not the settings' friction
+        assert ctrl.surface.default_mu == scenario.mu
+        assert ctrl.surface.zones == [tuple(z) for z in scenario.zones_m(track.length)]
     else:
         want = ETA_GT if c.mu is None else eta_from_mu(c.mu)
         np.testing.assert_array_equal(ctrl.eta, want)

@@ -19,7 +19,8 @@ def report(small_labels, tmp_path_factory):
     train([small_labels], model, trees=20, depth=3, include_invalid=True)
     out = tmp_path_factory.mktemp("reproduce")
     path = reproduce(out, laps=1, solvers=("fatrop",), variants=1, executor="serial", single="quick",
-                     multi="kart-multi", controllers=("mpcc", "ad-mpcc"), model=str(model), progress=False)
+                     multi="kart-multi", controllers=("mpcc", "ad-mpcc", "oracle"), model=str(model),
+                     progress=False)
     return out, path
 
 
@@ -33,8 +34,8 @@ def test_tables_have_the_expected_columns_and_the_races_numbers(report):
     text = path.read_text()
     for heading in ("## Table I", "## Table II", "## Robustness"):
         assert heading in text
-    for name, columns, n in (("table1.csv", TABLE_COLUMNS, 2), ("table2.csv", TABLE_COLUMNS, 2),
-                             ("robustness.csv", ROBUST_COLUMNS, 2)):
+    for name, columns, n in (("table1.csv", TABLE_COLUMNS, 3), ("table2.csv", TABLE_COLUMNS, 3),
+                             ("robustness.csv", ROBUST_COLUMNS, 3)):
         rows = _csv(out / name)
         assert tuple(rows[0]) == columns and len(rows) == n
     for table, name in (("I", "table1.csv"), ("II", "table2.csv")):
@@ -77,6 +78,14 @@ def test_ratios_and_analysis_follow_from_the_summaries(report):
     assert ("**is reproduced**" if done == ["ad-mpcc"] else "**is not reproduced**") in text
     for row in _csv(out / "robustness.csv"):
         assert float(row["completion_rate"]) == int(row["completed"]) / int(row["variants"])
+    oracle = json.loads((out / "runs" / "II-fatrop-oracle" / "summary.json").read_text())
+    assert "## Against the oracle" in text
+    if oracle["outcome"] == "completed":
+        assert f"the oracle laps in {oracle['avg_lap_time_s']:.2f} s" in text
+        if multi["ad-mpcc"]["outcome"] == "completed":
+            share = multi["ad-mpcc"]["avg_lap_time_s"] / oracle["avg_lap_time_s"]
+            assert f"ad-mpcc {share:.3f} of its lap time" in text
+    assert "Most completions: oracle" not in text  # a reference, not a rival
 
 
 def test_a_second_run_reuses_the_finished_races(report):

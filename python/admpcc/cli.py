@@ -161,7 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     race = sub.add_parser("race", help="closed-loop race of one controller on a scenario")
-    race.add_argument("--controller", default="mpcc", choices=["mpcc", "a-mpcc", "diff-mpcc", "ad-mpcc"])
+    race.add_argument("--controller", default="mpcc", choices=["mpcc", "a-mpcc", "diff-mpcc", "ad-mpcc", "oracle"])
     race.add_argument("--model", help="PaIML model folder of diff-mpcc and ad-mpcc (default: the paper model "
                       "on its track, the any-track model elsewhere)")
     race.add_argument("--scenario", default="quick", help="built-in name (quick, kart-multi, single-surface, "

@@ -66,8 +66,11 @@ def multi_surface(rows: list[dict], solvers) -> list[str]:
 def robustness(rows: list[dict]) -> list[str]:
     if not rows:
         return []
-    best = max(rows, key=lambda r: r["completion_rate"])
     parts = [f"{r['controller']} ({r['solver']}) {r['completed']}/{r['variants']}" for r in rows]
+    rows = [r for r in rows if r["controller"] != "oracle"]  # a reference, not a rival
+    if not rows:
+        return [f"**Robustness.** Completion over the seeded layouts: {'; '.join(parts)}."]
+    best = max(rows, key=lambda r: r["completion_rate"])
     ad = [r for r in rows if r["controller"] == "ad-mpcc"]
     others = [r for r in rows if r["controller"] != "ad-mpcc"]
     verdict = ""
@@ -103,4 +106,27 @@ def against_tuned(single: list[dict], robust: list[dict], solvers) -> list[str]:
                              f"{base} {r[base]['completed']}/{r[base]['variants']}")
         if parts:
             out.append(f"**Against the tuned constants, {solver}.** " + "; ".join(parts) + ".")
+    return out
+
+
+def against_oracle(multi: list[dict], robust: list[dict], solvers) -> list[str]:
+    """How near the adaptive controllers come to the ``oracle`` (the MPCC told the true surface):
+    Table II's lap as a share of the oracle's, and completion over the layouts."""
+    out = []
+    for solver in solvers:
+        t, r = _by(multi, solver), {x["controller"]: x for x in robust if x["solver"] == solver}
+        o = t.get("oracle")
+        if o is None:
+            continue
+        done = o["outcome"] == "completed" and o["lap_s"]
+        parts = [f"{c} {_fmt(t[c]['lap_s'] / o['lap_s'])} of its lap time"
+                 if done and t[c]["outcome"] == "completed" and t[c]["lap_s"] else f"{c} {_ended(t[c])}"
+                 for c in ("a-mpcc", "a-mpcc-tuned", "ad-mpcc") if c in t]
+        line = (f"**Against the oracle, {solver}.** On Table II's surface the oracle "
+                + (f"laps in {_fmt(o['lap_s'], 2)} s" if done else _ended(o))
+                + (f"; {', '.join(parts)}" if parts else "") + ".")
+        if "oracle" in r:
+            line += " Over the layouts: " + ", ".join(f"{c} {r[c]['completed']}/{r[c]['variants']}" for c in
+                                                      ("oracle", "a-mpcc", "a-mpcc-tuned", "ad-mpcc") if c in r) + "."
+        out.append(line)
     return out

@@ -8,7 +8,10 @@ CONTROLLERS = ("mpcc", "a-mpcc", "diff-mpcc", "ad-mpcc")
 TUNED = ("mpcc", "a-mpcc")
 """The controllers a reproduction may add with tuned constants (``admpcc tune``), as rows
 ``NAME-tuned``: the baseline the learned controllers are measured against."""
-ORDER = (*CONTROLLERS, *(f"{c}-tuned" for c in TUNED))
+ROWS = (*CONTROLLERS, "oracle")
+"""The rows a reproduction races by default: the paper's four and the ``oracle`` (the MPCC told
+the true surface, :mod:`admpcc.controllers.oracle`), the reference of the adaptive ones."""
+ORDER = (*CONTROLLERS, *(f"{c}-tuned" for c in TUNED), "oracle")
 """The order of a reproduction's rows."""
 
 TABLE_I = {  # single surface, 10 laps: average lap time s, mean vx m/s, mean |offset| m, compute ms

@@ -59,7 +59,7 @@ def _figures(results: dict, table: str, solver: str, out: Path, lap: int | None)
 
 def reproduce(out="runs/reproduce", laps: int = 10, solvers=SOLVERS, variants: int = 20, seed: int = 0,
               executor: str = "dask", workers: int | None = None, scheduler: str | None = None, slurm=None,
-              single: str = "single-surface", multi: str = "multi-surface", controllers=paper.CONTROLLERS,
+              single: str = "single-surface", multi: str = "multi-surface", controllers=paper.ROWS,
               model: str | None = None, progress: bool = True,
               timeout_per_lap_s: float | None = RACE_TIMEOUT_S, tuned: dict | None = None) -> Path:
     """Run the plan (:func:`admpcc.reproduce.plan.build_plan`) and write the report; returns the
@@ -112,6 +112,11 @@ def reproduce(out="runs/reproduce", laps: int = 10, solvers=SOLVERS, variants: i
                "Rows `NAME-tuned` race the constant settings found by `admpcc tune` ("
                + ", ".join(f"`{c}`: {p}" for c, p in tuned.items()) + "), tuned on scenarios and layout seeds "
                "apart from these.", "", *analysis.against_tuned(t1, rob, solvers), ""]
+    if "oracle" in controllers:
+        md += ["## Against the oracle", "",
+               "The row `oracle` is the MPCC told the true surface (each stage planned with the grip "
+               "where it is): the fastest lap a controller could drive knowing the grip ahead.", "",
+               *analysis.against_oracle(t2, rob, solvers), ""]
     if failed:
         md += ["## Races that did not run", "", *[f"- `{k}`: {why}" for k, why in sorted(failed.items())], ""]
     path = out / "report.md"

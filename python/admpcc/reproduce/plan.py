@@ -13,7 +13,7 @@ import numpy as np
 
 from ..layouts import zone_layout
 from ..scenarios import load_scenario, tuned_changes
-from .paper import CONTROLLERS
+from .paper import ROWS
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ class RaceSpec:
 
 
 def build_plan(single: str, multi: str, laps: int, solvers, variants: int, seed: int, multi_length_m: float,
-               controllers=CONTROLLERS, model: str | None = None, tuned: dict | None = None) -> list[RaceSpec]:
+               controllers=ROWS, model: str | None = None, tuned: dict | None = None) -> list[RaceSpec]:
     """Table I (``single``, ``laps`` laps), Table II (``multi``, its own laps: 1 for the paper's,
     10 for ``multi-surface-10``) and ``variants`` robustness layouts of ``multi`` (1 lap), every
     controller with every solver; ``tuned`` (controller -> ``best.toml`` of ``admpcc tune``) adds
