@@ -286,8 +286,8 @@ def labels_png(rows: list[dict], path, title: str = "") -> Path:
 
 def grip_png(log: RaceLog, path) -> Path:
     """The friction map over the lap (:mod:`admpcc.grip`) at the end of each logged lap: its
-    cells' means (dots) and the cautious value the controller plans with (line), against the
-    true surface (grey)."""
+    cells' means (dots) and the cautious value the controller plans with (line), the grip verified
+    by the last map (red steps; the floor where none is), against the true surface (grey)."""
 
     fig = _figure(9, 4)
     ax = fig.add_subplot()
@@ -302,9 +302,13 @@ def grip_png(log: RaceLog, path) -> Path:
         cautious = m.cautious(s)
         ax.plot(s, np.where(np.isfinite(cautious), cautious, np.nan), lw=1, color=colour,
                 label=f"after {t:.0f} s ({m.samples} samples)" if k in (0, len(maps) - 1) else None)
+    last = maps[-1][1]
+    ax.plot(s, last.known(s), color="tab:red", lw=1, drawstyle="steps-post",
+            label=f"verified (floor {last.settings.mu_floor:g})")
     ax.set_xlabel("theta [m]")
     ax.set_ylabel("peak friction")
-    ax.set_title(f"{_title(log)}\nfriction map: cell means (dots), cautious value (lines)", fontsize=9)
+    ax.set_title(f"{_title(log)}\nfriction map: cell means (dots), cautious value (lines), verified (red)",
+                 fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return _save(fig, path)

@@ -24,6 +24,7 @@ class Road:
         s, config = loop.settings, loop.mpcc.config
         self.mhe = MHE(s.mhe, eta_gt=ETA_GT, params=loop.params, dt=config.dt, substeps=config.M)
         self.belief = GripBelief(loop.mpcc.ref.length, loop.params, s.grip) if s.grip.mode == "map" else None
+        self.dt = config.dt
 
     def reset(self) -> None:
         """A new run: the MHE forgets its window; the map is kept (what the road was like is
@@ -35,7 +36,7 @@ class Road:
         eta = self.mhe.update(obs.state, obs.u_prev)
         if self.belief is None:
             return eta, eta
-        self.belief.observe(obs.time, obs.state, obs.theta, eta)
+        self.belief.observe(obs.time, obs.state, obs.theta, eta, dt=self.dt)
         plan = self.belief.stages(eta)
         here = plan(np.array([obs.theta]))[0] if callable(plan) else eta
         if self.mhe.prior == "map":

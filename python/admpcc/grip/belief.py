@@ -16,6 +16,7 @@ import numpy as np
 from ..estimation.mhe import utilisation
 from ..model import effective_peak_friction
 from .map import GripMap, GripSettings
+from .verified import produced_friction
 
 _D, _B = [0, 3], [2, 5]
 
@@ -28,13 +29,20 @@ class GripBelief:
     def __init__(self, length_m: float, params, settings: GripSettings = GripSettings()):
         self.map = GripMap(length_m, settings)
         self.params = params
+        self._last = None  # (time, state, theta) of the last observation
 
     def reset(self) -> None:
         self.map.reset()
+        self._last = None
 
-    def observe(self, time: float, state, theta: float, eta) -> bool:
+    def observe(self, time: float, state, theta: float, eta, dt: float | None = None) -> bool:
         """Offer the map the MHE's estimate ``eta`` at the car's ``state`` and ``theta``; whether
-        it was identified there (and so taken)."""
+        it was identified there (and so taken). With ``dt`` (the control period), the period
+        since the last observation, if it was that long, verifies the grip where it began."""
+        state = np.asarray(state, dtype=float)
+        last, self._last = self._last, (float(time), state.copy(), float(theta))
+        if dt is not None and last is not None and abs(time - last[0] - dt) < 1e-6:
+            self.map.verify(last[0], last[2], produced_friction(last[1], state, dt, self.params))
         mu = effective_peak_friction(eta, self.params)[2]
         return self.map.update(time, theta, mu, utilisation(state, eta, self.params))
 

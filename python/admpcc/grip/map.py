@@ -12,6 +12,12 @@ What the map tells a controller is a *cautious* value per position: the cell's m
 the lowest such value within ``spread_m`` either side (the MHE's window lags the car by a few
 metres, and a zone is best braked for before it starts), and no value (``inf``) where no cell
 nearby holds ``min_weight`` worth of samples: an unvisited or long-forgotten stretch says nothing.
+
+Beside the estimate, each cell keeps the grip *verified* there: the largest lateral force per load
+that the car was seen to produce in it (:func:`admpcc.grip.verified.produced_friction`, less
+``verify_margin``), which the road must have had whatever the MHE thinks. A verified value holds
+for ``verified_life_s`` (a patch may turn wet); where none holds, what is known is ``mu_floor``,
+the lowest grip the operator expects on the track.
 """
 
 from __future__ import annotations
@@ -59,11 +65,22 @@ class GripSettings:
     estimate by more than this (the MHE's own error at the peak): where the map agrees with the
     estimate within its error, the estimate stands, so a dry lap costs nothing."""
 
+    mu_floor: float = 0.5
+    """The lowest peak friction the operator expects anywhere on this track: what is known where
+    nothing is verified (below every seeded layout's zones, 0.55-0.9)."""
+    verified_life_s: float = 300.0
+    """How long a verified value holds, s (the half life of the estimate's samples): grip proven
+    five laps ago may be gone."""
+    verify_margin: float = 0.02
+    """Taken off each proven value: the trapezoid's error in the period's mean acceleration
+    (:mod:`admpcc.grip.verified`), a few hundredths at the limit."""
+
     def __post_init__(self):
         check.check_fields(self, {
             "mode": check.one_of(*GRIPS), "cell_m": check.positive, "utilisation": check.non_negative,
             "half_life_s": check.positive, "min_weight": check.non_negative, "noise": check.positive,
             "margin": check.non_negative, "spread_m": check.non_negative, "tolerance": check.non_negative,
+            "mu_floor": check.friction, "verified_life_s": check.positive, "verify_margin": check.non_negative,
         })
 
 
@@ -87,6 +104,8 @@ class GripMap:
         self.time = 0.0
         self.samples = 0
         self._cautious = np.full(self.cells, np.inf)
+        self._verified = np.full(self.cells, np.nan)  # the largest proven value and when
+        self._verified_time = np.full(self.cells, -np.inf)
         self.version += 1
 
     def cell(self, theta) -> np.ndarray:
@@ -117,6 +136,29 @@ class GripMap:
         self.samples += 1
         self._refresh()
         return True
+
+    def verify(self, time: float, theta: float, mu: float) -> None:
+        """Record that the road at ``theta`` held peak friction ``mu`` at ``time`` (s):
+        :func:`admpcc.grip.verified.produced_friction` of a period that began there."""
+        mu = float(mu) - self.settings.verify_margin
+        if not (math.isfinite(mu) and math.isfinite(theta)) or mu <= 0:
+            return
+        k = int(self.cell(theta))
+        if not mu <= self._verified[k] or time - self._verified_time[k] > self.settings.verified_life_s:
+            self._verified[k], self._verified_time[k] = mu, float(time)
+
+    def verified(self, theta=None, time: float | None = None) -> np.ndarray:
+        """The peak friction verified at each ``theta`` (every cell where None) as of ``time``
+        (default: the map's), NaN where none holds (module docstring)."""
+        cells = slice(None) if theta is None else self.cell(theta)
+        now = self.time if time is None else float(time)
+        fresh = now - self._verified_time[cells] <= self.settings.verified_life_s
+        return np.where(fresh, self._verified[cells], np.nan)
+
+    def known(self, theta=None, time: float | None = None) -> np.ndarray:
+        """What the map can vouch for at each ``theta``: the verified value, else ``mu_floor``."""
+        v = self.verified(theta, time)
+        return np.where(np.isfinite(v), np.maximum(v, self.settings.mu_floor), self.settings.mu_floor)
 
     @property
     def mean(self) -> np.ndarray:
@@ -163,7 +205,9 @@ class GripMap:
         """Everything the map is, as JSON-ready lists (the run log's ``/grip`` message)."""
         return {"length_m": self.length, "time_s": self.time, "samples": self.samples,
                 "settings": asdict(self.settings), "weight": self.weight.tolist(),
-                "sum": self._sum.tolist(), "sum2": self._sum2.tolist()}
+                "sum": self._sum.tolist(), "sum2": self._sum2.tolist(),
+                "verified": [None if not math.isfinite(v) else v for v in self._verified],
+                "verified_time_s": [None if not math.isfinite(t) else t for t in self._verified_time]}
 
     @classmethod
     def from_dict(cls, data: dict) -> GripMap:
@@ -174,6 +218,11 @@ class GripMap:
             raise ValueError(f"a grip map of {out.cells} cells needs arrays of that length")
         out.weight, out._sum, out._sum2 = arrays
         out.time, out.samples = float(data["time_s"]), int(data["samples"])
+        if "verified" in data:  # maps logged before the verified grip have none
+            out._verified = np.array([np.nan if v is None else v for v in data["verified"]], dtype=float)
+            out._verified_time = np.array([-np.inf if t is None else t for t in data["verified_time_s"]], dtype=float)
+            if out._verified.shape != (out.cells,) or out._verified_time.shape != (out.cells,):
+                raise ValueError(f"a grip map of {out.cells} cells needs arrays of that length")
         out._refresh()
         return out
 
