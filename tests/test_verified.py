@@ -77,3 +77,70 @@ def test_on_a_race_the_verified_grip_never_exceeds_the_road():
         assert verified[k] <= max(surface.mu_at(float(t)) for t in s)  # a cell across a zone's edge holds both
     inside = [k for k in range(m.cells) for a, b, _ in surface.zones if a <= k * cell and (k + 1) * cell <= b]
     assert inside and np.nanmax(verified[inside]) > 0.3  # the zones were driven on, and proved grip
+
+
+def _belief(caution="build-up"):
+    from admpcc.grip import GripBelief
+
+    settings = GripSettings(caution=caution, mu_floor=0.5, build_up=0.1, verify_margin=0.0)
+    return GripBelief(100.0, VehicleParams(), settings, profile_factor=0.85)
+
+
+def _mu(eta_rows):
+    from admpcc.model import effective_peak_friction
+
+    return np.array([effective_peak_friction(e, VehicleParams())[2] for e in eta_rows])
+
+
+def test_the_build_up_plans_the_floor_unverified_and_a_step_above_the_verified():
+    from admpcc.model import eta_from_mu
+
+    belief = _belief()
+    belief.map.verify(0.0, 12.0, 0.9)
+    belief.map.verify(0.0, 31.0, 0.2)  # less than the floor proves no more than the floor
+    plan = belief.stages(eta_from_mu(1.2))
+    theta = np.array([12.0, 31.0, 50.0])
+    np.testing.assert_allclose(_mu(plan(theta)), [round(1.0 / 0.85, 2), round(0.5 / 0.85, 2), round(0.5 / 0.85, 2)])
+    # The car uses at most profile_factor of the plan: never more than verified + the step (to 0.01).
+    assert np.all(0.85 * _mu(plan(theta)) <= np.array([0.9 + 0.1, 0.5, 0.5]) + 0.005)
+    key = plan.envelope_key
+    belief.map.verify(1.0, 50.0, 0.8)
+    assert belief.stages(eta_from_mu(1.2)).envelope_key != key  # a new verified value: a new lap envelope
+    wet = eta_from_mu(0.55)  # an estimate under every cap stands as it is
+    belief.map.verify(1.0, 31.0, 0.6)
+    assert belief.stages(wet) is wet or np.allclose(_mu(belief.stages(wet)(theta)), 0.55)
+
+
+def test_without_caution_the_verified_grip_changes_no_plan():
+    from admpcc.model import eta_from_mu
+
+    belief = _belief("none")
+    belief.map.verify(0.0, 12.0, 0.3)
+    eta = eta_from_mu(1.2)
+    assert belief.stages(eta) is eta
+
+
+def test_a_belief_saved_and_loaded_plans_the_same(tmp_path):
+    from admpcc.grip import GripBelief
+    from admpcc.model import eta_from_mu
+
+    belief = _belief()
+    for k in range(40):  # samples of an identified 0.7 zone, and verified grip along the lap
+        belief.map.update(0.05 * k, 40.0 + 0.2 * k, 0.7, 0.95)
+        belief.map.verify(0.05 * k, 2.0 * k, 0.3 + 0.02 * k)
+    again = GripBelief(100.0, VehicleParams(), belief.map.settings, profile_factor=0.85)
+    again.map = GripMap.load(belief.map.save(tmp_path / "grip.json"))
+    theta = np.linspace(0.0, 99.9, 400)
+    eta = eta_from_mu(1.2)
+    np.testing.assert_array_equal(again.stages(eta)(theta), belief.stages(eta)(theta))
+
+
+@pytest.mark.slow
+def test_the_first_lap_on_an_unseen_zone_at_the_floors_grip_completes():
+    from admpcc.race import run_race
+
+    scenario = load_scenario("kart-multi")
+    zones = [{**z.to_dict(), "mu": scenario.controller.grip.mu_floor} for z in scenario.zones]
+    scenario = scenario.with_changes({"controller.grip.caution": "build-up", "surface.zones": zones})
+    summary, *_ = run_race(scenario, "a-mpcc", progress=False)
+    assert summary["outcome"] == "completed", summary["failure_reason"]

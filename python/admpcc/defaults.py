@@ -87,5 +87,11 @@ GRIPS = ("none", "map")
 (``none``, the paper's), or lower each stage's to a friction map's cautious value where that
 stage is (``map``, :mod:`admpcc.grip`)."""
 
+CAUTIONS = ("none", "build-up")
+"""How a friction map's controller treats grip it has not verified (:mod:`admpcc.grip`):
+``none`` plans it at the MHE's estimate; ``build-up`` plans at most the verified grip plus one
+step (``GripSettings.build_up``), the floor where nothing is verified, as a driver builds up to
+the limit lap by lap."""
+
 MHE_PRIORS = ("paper", "identified", "map")
 """Where the MHE's prior is centred (:mod:`admpcc.estimation.mhe`); ``map`` needs ``grip = "map"``."""

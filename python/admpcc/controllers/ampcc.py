@@ -23,7 +23,8 @@ class Road:
     def __init__(self, loop: MPCCLoop):
         s, config = loop.settings, loop.mpcc.config
         self.mhe = MHE(s.mhe, eta_gt=ETA_GT, params=loop.params, dt=config.dt, substeps=config.M)
-        self.belief = GripBelief(loop.mpcc.ref.length, loop.params, s.grip) if s.grip.mode == "map" else None
+        self.belief = (GripBelief(loop.mpcc.ref.length, loop.params, s.grip, config.profile_factor)
+                       if s.grip.mode == "map" else None)
         self.dt = config.dt
 
     def reset(self) -> None:

@@ -4,6 +4,10 @@ cautious.
 Each stage of the MPCC's horizon (and each point of the viability envelope) is planned with the
 smaller of the MHE's current peak friction and the map's cautious value where that stage is
 (:meth:`GripMap.cautious`), where the map's is lower by more than ``GripSettings.tolerance``.
+With ``caution = "build-up"`` each is also held at or under the grip the map has verified there
+plus one step, over the envelope's share (``max(mu_floor, verified + build_up) /
+profile_factor``; ``mu_floor / profile_factor`` where nothing is verified): the car never uses more
+grip than it has felt by more than the step, and each pass verifies a little more.
 The estimate is lowered by scaling both axles' ``D`` by the same factor and their ``B`` by its
 inverse, which keeps the cornering stiffness ``B C D`` that the MHE's parametrisation ties
 (:mod:`admpcc.estimation.mhe`).
@@ -26,10 +30,12 @@ class GripBelief:
     control period) and the per-position ``eta`` it implies (``stages``); ``params``: the
     vehicle's (axle loads of the effective friction and the utilisation)."""
 
-    def __init__(self, length_m: float, params, settings: GripSettings = GripSettings()):
+    def __init__(self, length_m: float, params, settings: GripSettings = GripSettings(),
+                 profile_factor: float = 1.0):
         self.map = GripMap(length_m, settings)
-        self.params = params
+        self.params, self.profile_factor = params, float(profile_factor)
         self._last = None  # (time, state, theta) of the last observation
+        self._cap, self._cap_version = None, 0  # the build-up's cap per cell, and its changes
 
     def reset(self) -> None:
         self.map.reset()
@@ -58,17 +64,35 @@ class GripBelief:
         eta = np.asarray(eta, dtype=float)
         mu = effective_peak_friction(eta, self.params)[2]
         below = mu - self.map.settings.tolerance
-        if not np.isfinite(mu) or not self.map.lowest() < below:
+        lower = bool(np.isfinite(mu) and self.map.lowest() < below)
+        cap = self.cap() if self.map.settings.caution == "build-up" and np.isfinite(mu) else None
+        if not lower and (cap is None or not np.any(cap < mu)):
             return eta
 
         def at(theta):
-            cautious = self.map.cautious(theta)
-            return _scale(eta, np.where(cautious < below, cautious / mu, 1.0)[:, None])
+            factor = np.ones(np.shape(theta))
+            if lower:
+                cautious = self.map.cautious(theta)
+                factor = np.where(cautious < below, cautious / mu, 1.0)
+            if cap is not None:
+                factor = np.minimum(factor, cap[self.map.cell(theta)] / mu)
+            return _scale(eta, factor[:, None])
 
         # What the lap's envelope depends on, to the MPCC's resolution of 1e-3 (it keeps the
         # envelope while this stays).
-        at.envelope_key = (id(self.map), self.map.version, round(float(mu), 3), round(float(eta[6]), 3))
+        at.envelope_key = (id(self.map), self.map.version, self._cap_version, round(float(mu), 3),
+                           round(float(eta[6]), 3))
         return at
+
+    def cap(self) -> np.ndarray:
+        """The build-up's highest peak friction per map cell (module docstring), to 0.01."""
+        s = self.map.settings
+        verified = self.map.verified()
+        used = np.where(np.isfinite(verified), np.maximum(s.mu_floor, verified + s.build_up), s.mu_floor)
+        cap = np.round(used / self.profile_factor, 2)
+        if self._cap is None or not np.array_equal(cap, self._cap):
+            self._cap, self._cap_version = cap, self._cap_version + 1
+        return self._cap
 
 
 def _scale(eta: np.ndarray, factor: np.ndarray) -> np.ndarray:

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import settings as check
-from ..defaults import GRIP, GRIPS
+from ..defaults import CAUTIONS, GRIP, GRIPS
 
 
 @dataclass(frozen=True)
@@ -71,6 +71,14 @@ class GripSettings:
     verified_life_s: float = 300.0
     """How long a verified value holds, s (the half life of the estimate's samples): grip proven
     five laps ago may be gone."""
+    caution: str = "none"
+    """``"build-up"``: plan no grip beyond what is verified plus ``build_up``
+    (:class:`admpcc.grip.GripBelief`); ``"none"``: the MHE's estimate wherever the map is not
+    lower (:data:`admpcc.defaults.CAUTIONS`)."""
+    build_up: float = 0.1
+    """With ``caution = "build-up"``: how much more grip than verified a stage may use, per
+    pass (the car uses at most ``profile_factor`` of what it plans, the envelope's share, so a
+    stage is planned with ``max(mu_floor, verified + build_up) / profile_factor`` at most)."""
     verify_margin: float = 0.02
     """Taken off each proven value: the trapezoid's error in the period's mean acceleration
     (:mod:`admpcc.grip.verified`), a few hundredths at the limit."""
@@ -81,6 +89,7 @@ class GripSettings:
             "half_life_s": check.positive, "min_weight": check.non_negative, "noise": check.positive,
             "margin": check.non_negative, "spread_m": check.non_negative, "tolerance": check.non_negative,
             "mu_floor": check.friction, "verified_life_s": check.positive, "verify_margin": check.non_negative,
+            "caution": check.one_of(*CAUTIONS), "build_up": check.positive,
         })
 
 
