@@ -50,6 +50,8 @@ def test_the_map_keeps_the_largest_fresh_value_and_forgets_an_old_one(tmp_path):
     assert np.isnan(m.verified(12.0, time=20.0))  # older than its life
     m.verify(20.0, 12.0, 0.5)
     assert m.verified(12.0, time=20.0) == 0.5
+    m.verify(28.0, 12.0, 0.5)  # proven again: it holds a life from then
+    assert m.verified(12.0, time=35.0) == 0.5
     again = GripMap.load(m.save(tmp_path / "grip.json"))
     np.testing.assert_array_equal(again.verified(time=20.0), m.verified(time=20.0))
     np.testing.assert_array_equal(again.known(time=20.0), m.known(time=20.0))

@@ -15,8 +15,8 @@ nearby holds ``min_weight`` worth of samples: an unvisited or long-forgotten str
 
 Beside the estimate, each cell keeps the grip *verified* there: the largest lateral force per load
 that the car was seen to produce in it (:func:`admpcc.grip.verified.produced_friction`, less
-``verify_margin``), which the road must have had whatever the MHE thinks. A verified value holds
-for ``verified_life_s`` (a patch may turn wet); where none holds, what is known is ``mu_floor``,
+``verify_margin``), which the road must have had whatever the MHE thinks: the largest proven in
+the last ``verified_life_s`` (a patch may turn wet); where none is, what is known is ``mu_floor``,
 the lowest grip the operator expects on the track.
 """
 
@@ -69,8 +69,8 @@ class GripSettings:
     """The lowest peak friction the operator expects anywhere on this track: what is known where
     nothing is verified (below every seeded layout's zones, 0.55-0.9)."""
     verified_life_s: float = 300.0
-    """How long a verified value holds, s (the half life of the estimate's samples): grip proven
-    five laps ago may be gone."""
+    """A cell's verified value is the largest proven in the last this many seconds (the half life
+    of the estimate's samples): grip proven five laps ago and not since may be gone."""
     caution: str = "none"
     """``"build-up"``: plan no grip beyond what is verified plus ``build_up``
     (:class:`admpcc.grip.GripBelief`); ``"none"``: the MHE's estimate wherever the map is not
@@ -113,8 +113,9 @@ class GripMap:
         self.time = 0.0
         self.samples = 0
         self._cautious = np.full(self.cells, np.inf)
-        self._verified = np.full(self.cells, np.nan)  # the largest proven value and when
-        self._verified_time = np.full(self.cells, -np.inf)
+        # Per cell, the proven values of the last verified_life_s that no later one exceeds, as
+        # [time, value] pairs oldest first: the first is the window's largest.
+        self._proven: list[list[list[float]]] = [[] for _ in range(self.cells)]
         self.version += 1
 
     def cell(self, theta) -> np.ndarray:
@@ -152,17 +153,20 @@ class GripMap:
         mu = float(mu) - self.settings.verify_margin
         if not (math.isfinite(mu) and math.isfinite(theta)) or mu <= 0:
             return
-        k = int(self.cell(theta))
-        if not mu <= self._verified[k] or time - self._verified_time[k] > self.settings.verified_life_s:
-            self._verified[k], self._verified_time[k] = mu, float(time)
+        window = self._proven[int(self.cell(theta))]
+        while window and window[-1][1] <= mu:
+            window.pop()
+        window.append([float(time), mu])
+        while window[0][0] < time - self.settings.verified_life_s:
+            window.pop(0)
 
     def verified(self, theta=None, time: float | None = None) -> np.ndarray:
         """The peak friction verified at each ``theta`` (every cell where None) as of ``time``
         (default: the map's), NaN where none holds (module docstring)."""
-        cells = slice(None) if theta is None else self.cell(theta)
         now = self.time if time is None else float(time)
-        fresh = now - self._verified_time[cells] <= self.settings.verified_life_s
-        return np.where(fresh, self._verified[cells], np.nan)
+        life = self.settings.verified_life_s
+        best = np.array([next((v for t, v in w if now - t <= life), np.nan) for w in self._proven])
+        return best if theta is None else best[self.cell(theta)]
 
     def known(self, theta=None, time: float | None = None) -> np.ndarray:
         """What the map can vouch for at each ``theta``: the verified value, else ``mu_floor``."""
@@ -215,8 +219,7 @@ class GripMap:
         return {"length_m": self.length, "time_s": self.time, "samples": self.samples,
                 "settings": asdict(self.settings), "weight": self.weight.tolist(),
                 "sum": self._sum.tolist(), "sum2": self._sum2.tolist(),
-                "verified": [None if not math.isfinite(v) else v for v in self._verified],
-                "verified_time_s": [None if not math.isfinite(t) else t for t in self._verified_time]}
+                "proven": self._proven}
 
     @classmethod
     def from_dict(cls, data: dict) -> GripMap:
@@ -227,11 +230,10 @@ class GripMap:
             raise ValueError(f"a grip map of {out.cells} cells needs arrays of that length")
         out.weight, out._sum, out._sum2 = arrays
         out.time, out.samples = float(data["time_s"]), int(data["samples"])
-        if "verified" in data:  # maps logged before the verified grip have none
-            out._verified = np.array([np.nan if v is None else v for v in data["verified"]], dtype=float)
-            out._verified_time = np.array([-np.inf if t is None else t for t in data["verified_time_s"]], dtype=float)
-            if out._verified.shape != (out.cells,) or out._verified_time.shape != (out.cells,):
+        if "proven" in data:  # maps logged before the verified grip have none
+            if len(data["proven"]) != out.cells:
                 raise ValueError(f"a grip map of {out.cells} cells needs arrays of that length")
+            out._proven = [[[float(t), float(v)] for t, v in w] for w in data["proven"]]
         out._refresh()
         return out
 
