@@ -53,3 +53,29 @@ def test_a_race_of_the_oracle_reports_the_true_grip_it_used():
     # The plant's friction is where the car ends the step, the plan's where it began it: they differ
     # only on the steps that cross a zone's edge.
     assert np.mean(np.isclose(used, true)) > 0.97 and np.any(true < 1.0)
+
+
+def _appearing_zone():
+    """Two laps of the kart track, dry, with a 0.6 zone from lap 2 on."""
+    return load_scenario("quick").with_changes({
+        "laps": 2, "surface.zones": [],
+        "surface.changes": [{"lap": 2, "zones": [{"start_m": 200.0, "end_m": 260.0, "mu": 0.6}]}]})
+
+
+def test_a_zone_that_appears_on_lap_two_is_the_plants_and_the_oracles_from_then_on():
+    from admpcc.race import run_race
+
+    scenario = _appearing_zone()
+    assert scenario.surface_on_lap(1, 900.0) == (1.2, ())
+    assert scenario.surface_on_lap(2, 900.0) == (1.2, ((200.0, 260.0, 0.6),))
+    summary, recorder, *_ = run_race(scenario, "oracle", progress=False)
+    assert summary["outcome"] == "completed" and summary["surface_changes"][0]["lap"] == 2
+    rows = recorder.rows
+    theta = np.array([r["info"]["theta"] for r in rows])
+    true = np.array([r["mu_true"] for r in rows])
+    zone = (theta > 205.0) & (theta < 255.0)
+    first = np.cumsum([r["info"]["lap_completed"] for r in rows]) == 0  # rows of the first lap
+    assert np.all(true[zone & first] == 1.2) and np.all(true[zone & ~first] == 0.6)
+    params = VehicleParams()
+    used = np.array([effective_peak_friction(r["action"].eta, params)[2] for r in rows])
+    assert np.mean(used[zone & ~first] == 0.6) > 0.9 and np.all(used[zone & first] == 1.2)

@@ -16,8 +16,10 @@ from admpcc.scenarios import (
     BUILTIN_SCENARIOS,
     Scenario,
     ScenarioError,
+    SurfaceChange,
     SurfaceZone,
     load_scenario,
+    parse_scenario,
 )
 
 REPO = Path(__file__).resolve().parents[1]
@@ -314,3 +316,24 @@ def test_the_readmes_scenario_file_loads(tmp_path):
                                                                                        (2.0, 800.0, 300.0))
     assert s.controller.mhe == MHEConfig(T=5, c=0.6, sigma=0.2) and s.controller.grip.mode == "map"
     assert s.controller.paiml.q_period == 1 and s.zones_m(915.0) == ((250.0, 300.0, 0.75),)
+
+
+def test_surface_changes_parse_check_and_round_trip():
+    import tomllib
+
+    doc = {"track": "kart", "laps": 6, "surface": {"mu": 1.1, "changes": [
+        {"lap": 3, "zones": [{"start_m": 10.0, "end_m": 50.0, "mu": 0.6}]}, {"lap": 5, "mu": 0.9}]}}
+    s = parse_scenario(doc, "t", "test")
+    assert s.surface_changes == (SurfaceChange(3, 1.1, (SurfaceZone(10.0, 50.0, 0.6),)), SurfaceChange(5, 0.9))
+    assert [s.surface_on_lap(k, 100.0) for k in (1, 2, 3, 4, 5, 6)] == (
+        [(1.1, ())] * 2 + [(1.1, ((10.0, 50.0, 0.6),))] * 2 + [(0.9, ())] * 2)
+    assert Scenario.from_dict(s.to_dict()) == s
+    assert Scenario.from_dict(tomllib.loads(s.to_toml())) == s
+    assert "changes" not in parse_scenario({"track": "kart"}, "t", "test").to_dict()["surface"]
+    for bad, field in (({"lap": 1}, "surface.changes[0].lap"), ({"lap": 9}, "surface.changes[0].lap"),
+                       ({"lap": 3, "wet": 1}, "surface.changes[0].wet"),
+                       ({"lap": 3, "zones": [{"start_m": 5.0, "end_m": 1.0, "mu": 0.5}]}, "surface.changes[0].zones[0]")):
+        with pytest.raises(ScenarioError, match=field.replace("[", r"\[").replace("]", r"\]")):
+            parse_scenario({"track": "kart", "laps": 6, "surface": {"changes": [bad]}}, "t", "test")
+    with pytest.raises(ScenarioError, match=r"surface.changes\[1\].lap"):  # laps must increase
+        parse_scenario({"track": "kart", "laps": 6, "surface": {"changes": [{"lap": 4}, {"lap": 3}]}}, "t", "test")

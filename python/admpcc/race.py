@@ -105,6 +105,7 @@ def summarize(scenario: Scenario, controller_name: str, sim: Sim, surface: Surfa
         "counts": _counts(rows),
         "steps": len(rows),
         "surface_zones": zones,
+        "surface_changes": [c.to_dict() for c in scenario.surface_changes],
         "crash_reason": crash_reason,
     }
 
@@ -199,6 +200,8 @@ def _drive(scenario: Scenario, controller, sim: Sim, rec: RaceRecorder, desc: st
         bar.update(max(0.0, min(spin.furthest, total) - bar.n))
         if info["crashed"] or spun or info["laps"] >= scenario.laps:
             break
+        if info["lap_completed"] and scenario.surface_changes:  # the grip of the next lap
+            sim.set_surface(SurfaceMap(*scenario.surface_on_lap(info["laps"] + 1, sim.track.length)))
         obs = Observation(sim.time, info["state"], info["theta"], info["progress"], info["laps"], info["applied"])
         if realtime:
             tick += scenario.dt

@@ -44,19 +44,28 @@ class SurfaceEta:
 class OracleController(MPCCLoop):
     """The MPCC with the true surface's ``eta`` per stage and fixed ``q`` (``settings.mpcc.q``);
     ``surface``: the scenario's ``(default_mu, zones)`` with zones as ``(start_m, end_m, mu)``
-    (:meth:`admpcc.scenarios.Scenario.zones_m`); the other arguments are :class:`MPCCLoop`'s."""
+    (:meth:`admpcc.scenarios.Scenario.zones_m`), ``changes`` the surfaces of later laps as
+    ``{lap: (default_mu, zones)}`` (:meth:`~admpcc.scenarios.Scenario.surface_on_lap`); the
+    other arguments are :class:`MPCCLoop`'s. Its horizon sees one lap's surface, the lap the car
+    is on."""
 
     name = "oracle"
 
-    def __init__(self, track, settings=None, params=None, *, half_width=None, surface=(1.2, ())):
+    def __init__(self, track, settings=None, params=None, *, half_width=None, surface=(1.2, ()), changes=None):
         super().__init__(track, settings, params, half_width=half_width)
         self.surface = SurfaceEta(*surface)
+        self._laps = sorted((lap, SurfaceEta(*s)) for lap, s in (changes or {}).items())
 
     @classmethod
     def from_scenario(cls, track, scenario, params=None):
+        changes = {c.lap: scenario.surface_on_lap(c.lap, track.length) for c in scenario.surface_changes}
         return cls(track, scenario.controller, params, half_width=scenario.half_width,
-                   surface=(scenario.mu, scenario.zones_m(track.length)))
+                   surface=(scenario.mu, scenario.zones_m(track.length)), changes=changes)
+
+    def surface_on_lap(self, lap: int) -> SurfaceEta:
+        """The surface of lap ``lap`` (1 is the first)."""
+        return next((s for first, s in reversed(self._laps) if first <= lap), self.surface)
 
     def act(self, obs: Observation) -> Action:
-        here = self.surface(obs.theta)[0]
-        return self.solve(obs, self.surface, self.q, time.perf_counter(), {}, eta_here=here)
+        surface = self.surface_on_lap(obs.laps + 1)
+        return self.solve(obs, surface, self.q, time.perf_counter(), {}, eta_here=surface(obs.theta)[0])

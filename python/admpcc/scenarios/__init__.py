@@ -27,6 +27,10 @@ A custom scenario is a TOML file; every key is optional except ``track``::
     start_frac = 0.8        # ... or fractions of the lap length
     end_frac = 0.9
     mu = 0.7
+    [[surface.changes]]     # optional: from lap 5 on (laps 2.., increasing) the surface is this
+    lap = 5
+    mu = 1.2                # default: surface.mu
+    zones = [{ start_m = 500.0, end_m = 560.0, mu = 0.6 }]   # default: none
 
     [controller]            # admpcc.controllers.ControllerSettings
     mu = 0.7                # peak friction mpcc and diff-mpcc plan with (default: eta_gt's 1.2)
@@ -56,7 +60,8 @@ checked as a file's: what ``admpcc race``'s options and a planned race's spec ch
 """
 
 from .builtin import BUILTIN_SCENARIOS, OVERRIDES, load_scenario, load_with
-from .scenario import Scenario, ScenarioError, SurfaceZone, parse_scenario, parse_surface, tuned_changes, zone_tables
+from .scenario import (Scenario, ScenarioError, SurfaceChange, SurfaceZone, parse_scenario, parse_surface,
+                       tuned_changes, zone_tables)
 
-__all__ = ["BUILTIN_SCENARIOS", "OVERRIDES", "Scenario", "ScenarioError", "SurfaceZone", "load_scenario", "load_with",
-           "parse_scenario", "parse_surface", "tuned_changes", "zone_tables"]
+__all__ = ["BUILTIN_SCENARIOS", "OVERRIDES", "Scenario", "ScenarioError", "SurfaceChange", "SurfaceZone",
+           "load_scenario", "load_with", "parse_scenario", "parse_surface", "tuned_changes", "zone_tables"]

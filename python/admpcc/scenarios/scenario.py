@@ -36,12 +36,27 @@ class SurfaceZone:
 
 
 @dataclass(frozen=True)
+class SurfaceChange:
+    """From lap ``lap`` (1 is the first) on, the surface is ``mu`` with ``zones``: grip that
+    changes between laps (a zone that appears, dries or moves)."""
+
+    lap: int
+    mu: float
+    zones: tuple[SurfaceZone, ...] = ()
+
+    def to_dict(self) -> dict:
+        """The change as a ``[[surface.changes]]`` table."""
+        return {"lap": self.lap, "mu": self.mu, "zones": [z.to_dict() for z in self.zones]}
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One closed-loop run: where, on which surface, from which speed, for how long, and how the
     controller is set up.
 
     ``track`` is a name or an absolute path (relative paths of a file are resolved on load);
-    ``half_width`` None means the CSV's widths (times ``scale``); ``mu`` holds outside ``zones``;
+    ``half_width`` None means the CSV's widths (times ``scale``); ``mu`` holds outside ``zones``
+    until the first of ``surface_changes`` (:class:`SurfaceChange`, by lap);
     ``vx0`` in m/s, ``dt`` (the control period) in s, and the MPCC's stage length
     (``controller.mpcc.dt``) is set to it; ``source`` is where it came from, for messages.
     """
@@ -52,6 +67,7 @@ class Scenario:
     half_width: float | None = None
     mu: float = MU_GT
     zones: tuple[SurfaceZone, ...] = ()
+    surface_changes: tuple[SurfaceChange, ...] = ()
     vx0: float = 10.0
     laps: int = 1
     dt: float = DT
@@ -64,8 +80,16 @@ class Scenario:
             mpcc = dataclasses.replace(self.controller.mpcc, dt=self.dt)
             object.__setattr__(self, "controller", dataclasses.replace(self.controller, mpcc=mpcc))
 
-    def zones_m(self, track_length: float) -> tuple[tuple[float, float, float], ...]:
-        """The zones as sorted ``(start_m, end_m, mu)`` on a lap of ``track_length`` metres.
+    def surface_on_lap(self, lap: int, track_length: float) -> tuple[float, tuple[tuple[float, float, float], ...]]:
+        """``(mu, zones as zones_m gives them)`` of the surface on lap ``lap`` (1 is the first)."""
+        change = next((c for c in reversed(self.surface_changes) if c.lap <= lap), None)
+        if change is None:
+            return self.mu, self.zones_m(track_length)
+        return change.mu, self.zones_m(track_length, change.zones)
+
+    def zones_m(self, track_length: float, zones=None) -> tuple[tuple[float, float, float], ...]:
+        """The zones (default the scenario's first surface's) as sorted ``(start_m, end_m, mu)`` on
+        a lap of ``track_length`` metres.
 
         Fractions are multiplied by the length.  A metre zone that runs past the end of the lap
         is cut there (the simulator's spline length differs from a hand-measured one by
@@ -74,7 +98,7 @@ class Scenario:
         if not track_length > 0:
             raise ScenarioError(f"{self.source}: track length must be > 0, got {track_length}")
         out = []
-        for i, zone in enumerate(self.zones):
+        for i, zone in enumerate(self.zones if zones is None else zones):
             factor = track_length if zone.unit == "frac" else 1.0
             start, end = zone.start * factor, min(zone.end * factor, track_length)
             if start >= track_length:
@@ -100,7 +124,10 @@ class Scenario:
         del controller["mpcc"]["dt"]  # the scenario's dt, written once
         return {"name": self.name, "description": self.description, "track": self.track, "scale": self.scale,
                 "half_width": self.half_width, "vx0": self.vx0, "laps": self.laps, "dt": self.dt,
-                "surface": {"mu": self.mu, "zones": [z.to_dict() for z in self.zones]}, "controller": controller}
+                "surface": {"mu": self.mu, "zones": [z.to_dict() for z in self.zones],
+                            # only where there are any: documents recorded before them stay equal
+                            **({"changes": [c.to_dict() for c in self.surface_changes]} if self.surface_changes else {})},
+                "controller": controller}
 
     @classmethod
     def from_dict(cls, doc: dict, source: str = "a scenario dict") -> Scenario:
@@ -114,8 +141,10 @@ class Scenario:
     def with_changes(self, changes: dict[str, Any]) -> Scenario:
         """This scenario with the document's dotted keys ``changes`` replaced (``"laps"``,
         ``"controller.mpcc.solver"``, ``"surface.zones"``), checked as a file is."""
+        doc = self.to_dict()
+        doc["surface"].setdefault("changes", [])  # settable though to_dict leaves it out when empty
         try:
-            doc = check.apply_changes(self.to_dict(), changes)
+            doc = check.apply_changes(doc, changes)
         except check.SettingsError as e:
             raise ScenarioError(f"{self.source}: {e}") from None
         return parse_scenario(doc, self.name, self.source)
@@ -154,12 +183,15 @@ def parse_surface(data: Any, where: str, metre_scale: float = 1.0) -> tuple[floa
     """``(default mu, zones)`` of a ``[surface]`` table; metre zones are times ``metre_scale``."""
     table = _table(where, "surface", data, {"mu", "zones"})
     mu = _value(where, "surface.mu", table.get("mu", MU_GT), check.friction)
-    raw = table.get("zones", [])
+    return mu, _zones(table.get("zones", []), where, "surface.zones", metre_scale)
+
+
+def _zones(raw: Any, where: str, name: str, metre_scale: float) -> tuple[SurfaceZone, ...]:
     if not isinstance(raw, list):
-        raise ScenarioError(f"{where}: surface.zones: must be an array of tables, got {raw!r}")
+        raise ScenarioError(f"{where}: {name}: must be an array of tables, got {raw!r}")
     zones = []
     for i, entry in enumerate(raw):
-        key = f"surface.zones[{i}]"
+        key = f"{name}[{i}]"
         zone = _table(where, key, entry, {"start_m", "end_m", "start_frac", "end_frac", "mu"})
         metres, fracs = {"start_m", "end_m"} & set(zone), {"start_frac", "end_frac"} & set(zone)
         if (metres and fracs) or len(metres | fracs) != 2:
@@ -178,8 +210,26 @@ def parse_surface(data: Any, where: str, metre_scale: float = 1.0) -> tuple[floa
         same = sorted((z.start, z.end) for z in zones if z.unit == unit)
         for (s0, e0), (s1, e1) in zip(same, same[1:]):
             if s1 < e0:
-                raise ScenarioError(f"{where}: surface.zones: zones [{s0:g}, {e0:g}] and [{s1:g}, {e1:g}] overlap")
-    return mu, tuple(zones)
+                raise ScenarioError(f"{where}: {name}: zones [{s0:g}, {e0:g}] and [{s1:g}, {e1:g}] overlap")
+    return tuple(zones)
+
+
+def _surface_changes(raw: Any, where: str, laps: int, mu: float) -> tuple[SurfaceChange, ...]:
+    """``[[surface.changes]]``: from lap ``lap`` on (2 to the race's laps, increasing), the
+    surface is ``mu`` (default the scenario's) with ``zones`` (default none)."""
+    if not isinstance(raw, list):
+        raise ScenarioError(f"{where}: surface.changes: must be an array of tables, got {raw!r}")
+    out: list[SurfaceChange] = []
+    for i, entry in enumerate(raw):
+        key = f"surface.changes[{i}]"
+        change = _table(where, key, entry, {"lap", "mu", "zones"})
+        first = out[-1].lap + 1 if out else 2
+        lap = _value(where, f"{key}.lap", change.get("lap"), check.integer())
+        if not first <= lap <= max(laps, first):
+            raise ScenarioError(f"{where}: {key}.lap: must be from {first} to the race's {laps} laps, got {lap}")
+        out.append(SurfaceChange(lap, _value(where, f"{key}.mu", change.get("mu", mu), check.friction),
+                                 _zones(change.get("zones", []), where, f"{key}.zones", 1.0)))
+    return tuple(out)
 
 
 def _parse_controller(data: Any, where: str, dt: float, base_dir: Path | None) -> ControllerSettings:
@@ -255,10 +305,15 @@ def parse_scenario(data: dict, name: str, source: str, base_dir: Path | None = N
     for key in ("description", "name"):
         if not isinstance(table.get(key, ""), str):
             raise ScenarioError(f"{where}: {key}: must be a string, got {table[key]!r}")
-    if "surface" in table:
-        mu, zones = parse_surface(table["surface"], where)
+    surface, changes = table.get("surface"), []
+    if isinstance(surface, dict) and "changes" in surface:
+        surface = dict(surface)
+        changes = surface.pop("changes")
+    if surface is not None:
+        mu, zones = parse_surface(surface, where)
     else:
         mu, zones = _track_default_surface(track, scale)
+    laps = _value(where, "laps", table.get("laps", 1), check.integer())
     dt = _value(where, "dt", table.get("dt", DT), check.number(0.0, 1.0, lo_open=True))
     return Scenario(
         name=table.get("name") or name,
@@ -267,8 +322,9 @@ def parse_scenario(data: dict, name: str, source: str, base_dir: Path | None = N
         half_width=half_width,
         mu=mu,
         zones=zones,
+        surface_changes=_surface_changes(changes, where, laps, mu),
         vx0=_value(where, "vx0", table.get("vx0", 10.0), check.number(0.0, 100.0)),
-        laps=_value(where, "laps", table.get("laps", 1), check.integer()),
+        laps=laps,
         dt=dt,
         controller=_parse_controller(table.get("controller", {}), where, dt, base_dir),
         description=table.get("description", ""),

@@ -223,6 +223,14 @@ impl Sim {
         Ok(())
     }
 
+    /// Replaces the surface under the car from the next step on (grip that changes during a
+    /// race: a zone that appears, dries or moves); checked against the lap as in `new`.
+    pub fn set_surface(&mut self, surface: SurfaceMap) -> Result<(), String> {
+        surface.validate_for_length(self.track.length())?;
+        self.car.surface = surface;
+        Ok(())
+    }
+
     pub fn step(&mut self, u: &Input<f64>) -> Result<StepInfo, String> {
         let (applied, saturated) = self.car.saturate(&self.params, self.cfg.dt, u)?;
         let (mu, eta) = (self.car.mu(), self.car.eta());
@@ -252,6 +260,20 @@ mod tests {
         let given = [1.0, 0.5, 0.1, 4.0, 0.0, 0.0, 0.0];
         assert_eq!(start(&track, Some(given), None), (given, None));
         assert_eq!(start(&track, Some(given), Some(2.0)), (given, Some(2.0)));
+    }
+
+    #[test]
+    fn a_new_surface_holds_from_the_next_step_and_is_checked_against_the_lap() {
+        let track = Arc::new(square());
+        let dry = SurfaceMap::uniform(1.2).unwrap();
+        let x0 = track.start_state(0.0, 2.0).unwrap();
+        let mut sim = Sim::new(track.clone(), dry, VehicleParams::default(), SimConfig::default(), x0, Some(0.0)).unwrap();
+        assert_eq!(sim.step(&[0.0, 0.0]).unwrap().mu, 1.2);
+        sim.set_surface(SurfaceMap::uniform(0.6).unwrap()).unwrap();
+        assert_eq!(sim.step(&[0.0, 0.0]).unwrap().mu, 0.6);
+        let beyond = SurfaceMap::new(1.2, &[crate::surface::Zone { start: 1.0, end: 1e3, mu: 0.5 }]).unwrap();
+        assert!(sim.set_surface(beyond).is_err());
+        assert_eq!(sim.car.mu(), 0.6);
     }
 
     #[test]

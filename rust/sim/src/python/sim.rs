@@ -69,6 +69,11 @@ impl Sim {
         info_dict(py, &info)
     }
 
+    /// Replaces the surface map from the next step on (grip that changes during a race).
+    fn set_surface(&mut self, surface: &SurfaceMap) -> PyResult<()> {
+        self.inner.set_surface(surface.inner.clone()).map_err(err)
+    }
+
     /// Fixes the plant's eta (None: back to the surface map's eta(mu)).
     #[pyo3(signature = (eta=None))]
     fn set_eta(&mut self, eta: Option<ArrayIn<'_>>) -> PyResult<()> {
