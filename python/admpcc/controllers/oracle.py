@@ -2,9 +2,10 @@
 
 Each stage of the horizon and each point of the viability envelope is planned with ``eta(mu)``
 of the scenario's surface map where that stage is (its zones, :class:`admpcc.SurfaceMap`): the
-fastest lap a controller could drive knowing the grip before its tyres touch it, with the same
-weights ``q`` as ``mpcc``. It is no controller a car could run; it is the line that adaptive
-controllers are measured against.
+lap a controller with the same weights ``q`` (``mpcc``'s, ``Q0`` by default) could drive knowing
+the grip before its tyres touch it. It is no controller a car could run; it is the reference
+that adaptive controllers with those weights are measured against (learned weights need an
+oracle with weights as fast: ``[controller] tuned``).
 """
 
 from __future__ import annotations

@@ -115,7 +115,8 @@ def reproduce(out="runs/reproduce", laps: int = 10, solvers=SOLVERS, variants: i
     if "oracle" in controllers:
         md += ["## Against the oracle", "",
                "The row `oracle` is the MPCC told the true surface (each stage planned with the grip "
-               "where it is): the fastest lap a controller could drive knowing the grip ahead.", "",
+               "where it is), with the fixed weights of `mpcc`: the lap a controller with those weights could "
+               "drive knowing the grip ahead.", "",
                *analysis.against_oracle(t2, rob, solvers), ""]
     if failed:
         md += ["## Races that did not run", "", *[f"- `{k}`: {why}" for k, why in sorted(failed.items())], ""]
