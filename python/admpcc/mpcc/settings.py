@@ -81,12 +81,13 @@ class MPCCConfig:
     """Generate the NLP's C code, compile it once and cache it (:mod:`admpcc.mpcc.codegen`);
     ``False`` runs CasADi's virtual machine (no compiler needed, slower; ``P_j`` needs the
     compiled library)."""
-    max_iter: int = 50
-    """Iteration limit of a solve. Warm-started solves need 5-20 iterations; a few in a
-    thousand wander for 60-100 (a nonconvex corner entry where each iteration lowers the cost a
-    little), and at about 0.4 ms an iteration on a loaded laptop-class core 100 of them pass the
-    step's default deadline (40 ms). 50 keeps the worst solve near half of it; where the limit
-    stops a solve, its iterate is the plan if it holds the constraints (``accept_violation``)."""
+    max_iter: int = 100
+    """Iteration limit of a solve; where it stops one, the iterate is the plan if it holds the
+    constraints (``accept_violation``). Warm-started solves need 5-20 iterations; a few in a
+    thousand take 60-100, at about 0.3 ms each on a laptop-class core (0.4 ms with the other
+    thread of the core busy): a nonconvex corner entry, and the car sliding past its tyres'
+    peak. A limit of 50 kept every solve inside the 40 ms deadline but failed the sliding ones,
+    one after another, until the car left the track (docs/timing.md)."""
     accept_violation: float = 0.02
     """Largest violation of a constraint row (its own units: m, rad, m/s) of the iterate of a
     solve stopped at ``max_iter`` (or ``max_wall_time``) that is still used as the plan; a worse
