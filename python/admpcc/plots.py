@@ -16,6 +16,7 @@ from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
+from .controllers.oracle import SurfaceEta
 from .grip import GripMap
 from .outcome import ending, outcome
 from .runlog import RaceLog, TrackGeometry, mu_colour
@@ -68,10 +69,7 @@ def _crash_index(log: RaceLog) -> int | None:
 
 def _mu_along(geom: TrackGeometry, s: np.ndarray) -> np.ndarray:
     """Peak friction at arc lengths ``s`` (metres into the lap)."""
-    mu = np.full(len(s), geom.default_mu)
-    for start, end, zone_mu in geom.zones:
-        mu[(s >= start) & (s < end)] = zone_mu
-    return mu
+    return SurfaceEta(geom.default_mu, geom.zones).mu(s)
 
 
 def _pastel(mu: float, strength: float = 0.45) -> tuple[float, float, float]:
