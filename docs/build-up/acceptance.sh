@@ -8,6 +8,7 @@ set -u
 solver=${1:-fatrop}
 tracks="Austin BrandsHatch Budapest Catalunya Hockenheim IMS Melbourne MexicoCity Montreal Silverstone"
 here=docs/build-up
+mkdir -p runs/build-up-acceptance
 for seed in 200 300; do
   for run in "a-mpcc build-up" "a-mpcc none" "oracle none" "ad-mpcc build-up" "ad-mpcc none"; do
     set -- $run
