@@ -20,7 +20,10 @@ from pathlib import Path
 from tqdm import tqdm
 
 from ..executors import ExecutorError, TaskError, make_executor
+from ..mpcc.identity import UNRECORDED, nlp_identity
+from ..mpcc.settings import MPCCConfig
 from ..provenance import code_version, machine, now
+from ..settings import from_dict
 from ..tracks import read_track_csv, resolve_track
 from .schema import complete_row
 from .settings import LabelError, LabelSettings, problem_spec, settings_hash
@@ -49,7 +52,8 @@ def prepare(states_dir, settings: LabelSettings):
     return manifest, table, problem, settings_hash(settings, problem)
 
 
-def _check_manifest(store: LabelStore, digest: str, settings: LabelSettings, mpcc: dict) -> dict | None:
+def _check_manifest(store: LabelStore, digest: str, settings: LabelSettings, mpcc: dict,
+                    identity: str) -> dict | None:
     old = store.manifest()
     if old is not None and old.get("settings_hash") != digest:
         diffs = [f"{k} {old.get('settings', {}).get(k)!r} -> {v!r}"
@@ -61,6 +65,10 @@ def _check_manifest(store: LabelStore, digest: str, settings: LabelSettings, mpc
         changed = sorted(k for k in mpcc if old["mpcc"].get(k) != mpcc[k])
         raise LabelError(f"{store.path} holds labels of an MPCC configured otherwise ({', '.join(changed)} changed "
                          "since): its labels would not be this code's; use another --out")
+    if old is not None and old.get("mpcc_identity", UNRECORDED) != identity:
+        raise LabelError(f"{store.path} holds labels of MPCC {old.get('mpcc_identity', UNRECORDED)}, and this code's "
+                         f"MPCC of the same settings is {identity} (its formulation changed since): its labels "
+                         "would not be this code's; use another --out")
     return old
 
 
@@ -74,7 +82,8 @@ def generate(states_dir, out, *, settings: LabelSettings = LabelSettings(), stri
     todo_all = plan(table, stride, limit)
     store = LabelStore(out)
     mpcc = problem["mpcc"]  # every setting of the MPCC whose labels these are, defaults included
-    old = _check_manifest(store, digest, settings, mpcc)
+    identity = nlp_identity(from_dict(MPCCConfig, mpcc))
+    old = _check_manifest(store, digest, settings, mpcc, identity)
     store.lock()
     try:
         done = store.done_ids()
@@ -92,7 +101,7 @@ def generate(states_dir, out, *, settings: LabelSettings = LabelSettings(), stri
             # Relative to the label set, so that a clone elsewhere reads where its states are.
             manifest["states"]["path"] = os.path.relpath(Path(states_dir).resolve(), store.path.resolve())
             manifest["plan"] = {"stride": stride, "limit": limit, "ids": [s["id"] for s in todo_all]}
-            manifest["mpcc"] = mpcc
+            manifest["mpcc"], manifest["mpcc_identity"] = mpcc, identity
             # The run is recorded before its first label and brought up to date with every part, so a
             # run that is killed keeps its machine, wall time and count ("finished" stays null).
             run = {"started": now(), "finished": None, "code_version": code_version(), "machine": machine(),

@@ -18,6 +18,7 @@ import pyarrow.parquet as pq
 
 from ..defaults import SOLVER
 from ..model import ETA_NAMES, STATE_NAMES, eta_from_mu
+from ..mpcc.identity import nlp_identity
 from ..provenance import code_version, machine, now, stable_hash, write_json
 from ..race import run_race
 from ..scenarios import Scenario, load_with, parse_scenario
@@ -75,6 +76,7 @@ def collect(out, scenario: str = "single-surface", mus=PAPER_MUS, laps: int = 1,
     # The whole scenario, controller settings included: what the states and their labels depend on.
     settings = {"scenario": base.to_dict(), "mus": [float(m) for m in mus], "laps": laps, "every": every}
     manifest = {"kind": "admpcc states", **settings, "settings_hash": stable_hash(settings),
+                "mpcc_identity": nlp_identity(base.controller.mpcc),
                 "rows": len(rows), "laps_driven": runs, "code_version": code_version(), "machine": machine(),
                 "created": now(), "seconds": round(time.perf_counter() - started, 1)}
     write_json(out / MANIFEST_FILE, manifest)

@@ -45,6 +45,10 @@ class ModelError(ValueError):
     """A model folder that this code cannot use; the message says why."""
 
 
+class ModelMismatchWarning(UserWarning):
+    """A model steers an MPCC other than the one whose labels it was trained on."""
+
+
 def xgboost_version() -> str:
     # XGBoost only where boosters are read or checked: every controller imports this module, and
     # the online prediction walks the trees as numpy arrays (admpcc.paiml.trees).

@@ -3,12 +3,14 @@ what the controller believes."""
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
 
+from ..mpcc.identity import UNRECORDED, differences, nlp_identity
 from .features import TRACK_BOUND, feature_function, same_track, track_identity
-from .model import ANY_TRACK_MODEL, PAPER_MODEL, ModelError, PaIMLModel, read_sidecar
+from .model import ANY_TRACK_MODEL, PAPER_MODEL, ModelError, ModelMismatchWarning, PaIMLModel, read_sidecar
 
 
 def fits_track(sidecar: dict, ref) -> bool:
@@ -33,6 +35,24 @@ def check_track(model: PaIMLModel, ref) -> None:
         f"--track NAME --scale S`, `admpcc labels generate`, `admpcc paiml train`")
 
 
+def check_mpcc(model: PaIMLModel, config, params=None) -> bool:
+    """Whether ``model`` was trained on labels of the MPCC that ``config`` (an
+    :class:`admpcc.mpcc.MPCCConfig`) and ``params`` build (:mod:`admpcc.mpcc.identity`); where
+    not, a :class:`ModelMismatchWarning` names both and says how to train one for this MPCC."""
+    recorded = (model.sidecar.get("mpcc") or {}).get("identity", UNRECORDED)
+    identity = nlp_identity(config, params)
+    if recorded == identity:
+        return True
+    changed = differences((model.sidecar.get("mpcc") or {}).get("settings"), config)
+    why = ("it records none: it was trained before models recorded their MPCC" if recorded == UNRECORDED
+           else "; ".join(changed) or "the same settings, but the formulation or the vehicle changed since")
+    warnings.warn(f"PaIML model {model.label} was trained on labels of MPCC {recorded}, and steers MPCC {identity} "
+                  f"here ({why}): its weights answer another problem. Train one for this MPCC: `admpcc labels "
+                  f"collect --out STATES`, `admpcc labels generate STATES --out LABELS`, `admpcc paiml train "
+                  f"LABELS --out MODEL`", ModelMismatchWarning, stacklevel=3)
+    return False
+
+
 def model_for_track(ref=None, folder=None) -> PaIMLModel:
     """The model in ``folder``, checked against the centre line ``ref`` (:func:`check_track`);
     without ``folder``, the paper's model (:data:`PAPER_MODEL`) on its own track (or without
@@ -52,9 +72,11 @@ class WeightPredictor:
     the model's training ranges (``clamped``). ``model``: a :class:`PaIMLModel`, a model folder,
     or None for the track's default (:func:`model_for_track`); ``ref``: the track's centre line,
     which a model of the ``preview`` feature set needs and against which a model with ``theta``
-    is checked (:mod:`admpcc.paiml.features`)."""
+    is checked (:mod:`admpcc.paiml.features`); ``mpcc``: the configuration of the MPCC the weights
+    steer, against which the model's is checked (:func:`check_mpcc`, a warning where they differ)."""
 
-    def __init__(self, model: PaIMLModel | str | Path | None = None, period: int = 1, params=None, ref=None):
+    def __init__(self, model: PaIMLModel | str | Path | None = None, period: int = 1, params=None, ref=None,
+                 mpcc=None):
         if period < 1:
             raise ValueError(f"the q update period must be >= 1 control step, got {period}")
         if isinstance(model, PaIMLModel):
@@ -63,6 +85,8 @@ class WeightPredictor:
         else:
             model = model_for_track(ref, model)
         self.model = model
+        if mpcc is not None:
+            check_mpcc(model, mpcc, params)
         try:
             self._features = feature_function(self.model.sidecar["feature_set"], ref)
         except ValueError as e:
@@ -71,9 +95,9 @@ class WeightPredictor:
         self.reset()
 
     @classmethod
-    def from_settings(cls, settings, params=None, ref=None) -> WeightPredictor:
+    def from_settings(cls, settings, params=None, ref=None, mpcc=None) -> WeightPredictor:
         """The predictor a :class:`admpcc.paiml.PaimlSettings` describes."""
-        return cls(settings.model, settings.q_period, params, ref)
+        return cls(settings.model, settings.q_period, params, ref, mpcc)
 
     def reset(self) -> None:
         self.clamped, self._k, self.q = 0, 0, None

@@ -20,6 +20,7 @@ from ..defaults import DEPTH, LEARNING_RATE, TREES
 from ..labels.settings import LabelError
 from ..labels.store import LabelStore
 from ..model import ETA_NAMES, STATE_NAMES, ReferencePath
+from ..mpcc.identity import UNRECORDED
 from ..paiml.features import FEATURE_SETS, PAPER_FEATURES, TRACK_BOUND, feature_function, track_identity
 from ..paiml.model import FORMAT, TRANSFORM, WEIGHTS, PaIMLModel, default_box, xgboost_version
 from ..provenance import code_version, machine, now, stable_hash
@@ -64,7 +65,8 @@ def load_rows(labels_dirs, feature_set: str = "paper", include_invalid: bool = F
         tracks += [scenario["track"]] * len(rows)
         sources.append({"path": str(folder), "manifest_hash": stable_hash(manifest),
                         "settings_hash": manifest["settings_hash"], "rows": table.num_rows, "rows_used": len(rows),
-                        "track": scenario["track"], "scale": scenario["scale"]})
+                        "track": scenario["track"], "scale": scenario["scale"],
+                        "mpcc_identity": manifest.get("mpcc_identity", UNRECORDED), "mpcc": manifest.get("mpcc")})
     if len(xs) < 10:
         raise LabelError(f"only {len(xs)} usable labels in {', '.join(map(str, labels_dirs))}: need 10 at least")
     return np.array(xs), np.array(ys), np.array(mus), np.array(tracks), sources
@@ -133,6 +135,7 @@ def train(labels_dirs, out, trees: int = TREES, depth: int = DEPTH, learning_rat
                          f"{depth}, {learning_rate} and {seed}")
     X, Y, mu, tracks, sources = load_rows(labels_dirs, feature_set, include_invalid)
     bound = _training_track(sources, feature_set) if feature_set in TRACK_BOUND else None
+    mpcc = _one_mpcc(sources)
     fit_args = {"trees": trees, "depth": depth, "learning_rate": learning_rate, "seed": seed}
     metrics = validate(X, Y, mu, tracks=tracks, **fit_args)
     sidecar = {"format": FORMAT, "feature_set": feature_set, "features": list(FEATURE_SETS[feature_set]),
@@ -140,11 +143,24 @@ def train(labels_dirs, out, trees: int = TREES, depth: int = DEPTH, learning_rat
                "feature_ranges": np.column_stack([X.min(axis=0), X.max(axis=0)]).tolist(),
                "xgboost_version": xgboost_version(), "training": {**fit_args, "include_invalid": include_invalid,
                                                                  "rows": len(X), "mu": sorted(set(mu.tolist()))},
-               "labels": sources, "track": bound, "metrics": metrics, "code_version": code_version(),
+               "labels": [{k: v for k, v in src.items() if k != "mpcc"} for src in sources], "mpcc": mpcc,
+               "track": bound, "metrics": metrics, "code_version": code_version(),
                "machine": machine(), "created": now()}
     model = PaIMLModel(fit(X, Y, **fit_args), sidecar)
     model.save(out)
     return model
+
+
+def _one_mpcc(sources: list[dict]) -> dict:
+    """The one MPCC (``identity`` and ``settings``, as the model's sidecar records it) of the label
+    sets of ``sources``; :class:`LabelError` where they are of several: their ``q`` answer
+    different problems, and a model of the mixture would answer none of them."""
+    found = {s["mpcc_identity"] for s in sources}
+    if len(found) > 1:
+        sets = "; ".join(f"{s['path']}: {s['mpcc_identity']}" for s in sources)
+        raise LabelError(f"these label sets are of different MPCCs ({sets}): train on the sets of one MPCC, or "
+                         "label the others' states again with this code (`admpcc labels generate STATES --out NEW`)")
+    return {"identity": sources[0]["mpcc_identity"], "settings": sources[0]["mpcc"]}
 
 
 def _training_track(sources: list[dict], feature_set: str) -> dict:
