@@ -4,6 +4,7 @@
 # again and every finished race is kept (runs/build-up-acceptance/, git-ignored); each finished
 # sweep's table is copied to docs/build-up/acceptance/.
 # Usage: ADMPCC_TRACK_PATH=../shared/tracks bash docs/build-up/acceptance.sh [SOLVER]
+# Then: python docs/build-up/acceptance_report.py COMMIT [SOLVER] for the tables and the plot.
 set -u
 solver=${1:-fatrop}
 tracks="Austin BrandsHatch Budapest Catalunya Hockenheim IMS Melbourne MexicoCity Montreal Silverstone"
