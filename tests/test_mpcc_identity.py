@@ -12,8 +12,9 @@ import pytest
 from admpcc.labels import LabelSettings, generate
 from admpcc.labels.settings import LabelError
 from admpcc.labels.store import LabelStore
-from admpcc.mpcc import MPCCConfig
-from admpcc.mpcc.identity import UNRECORDED, nlp_identity
+from admpcc.model import ReferencePath
+from admpcc.mpcc import MPCC, MPCCConfig
+from admpcc.mpcc.identity import UNRECORDED, mpcc_identity, nlp_identity
 from admpcc.paiml.model import ModelMismatchWarning, PaIMLModel
 from admpcc.paiml.online import WeightPredictor
 from admpcc.settings import from_dict
@@ -62,18 +63,22 @@ def test_generate_refuses_to_continue_a_set_of_another_mpcc(small_states, small_
         generate(small_states, other, settings=LabelSettings(H=10, iters=2), progress=False)
 
 
-def test_a_model_of_another_mpcc_warns_naming_both(small_labels, tmp_path):
+def test_a_model_of_another_mpcc_warns_naming_both(small_labels, tmp_path, kart):
     model = train([small_labels], tmp_path / "m", trees=2, depth=2, include_invalid=True)
-    config = from_dict(MPCCConfig, model.sidecar["mpcc"]["settings"])
+    # Not compiled (a solver option, outside the identity): no compiler run for the test.
+    config = dataclasses.replace(from_dict(MPCCConfig, model.sidecar["mpcc"]["settings"]), compiled=False)
+    ref = ReferencePath.from_export(kart.export())
+    own = MPCC(ref, config)
+    assert mpcc_identity(own) == nlp_identity(config)  # from the MPCC's own NLP, the same
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        WeightPredictor(model, mpcc=config)  # its own MPCC: silent
+        WeightPredictor(model, mpcc=own)  # its own MPCC: silent
     other = dataclasses.replace(config, T_h=12)
     with pytest.warns(ModelMismatchWarning) as caught:
-        WeightPredictor(model, mpcc=other)
+        WeightPredictor(model, mpcc=MPCC(ref, other))
     text = str(caught[0].message)
     assert model.sidecar["mpcc"]["identity"] in text and nlp_identity(other) in text
     assert "T_h: 20 -> 12" in text and "admpcc paiml train" in text
     model.sidecar["mpcc"] = None  # a model from before identities were recorded
     with pytest.warns(ModelMismatchWarning, match="records none"):
-        WeightPredictor(model, mpcc=config)
+        WeightPredictor(model, mpcc=own)

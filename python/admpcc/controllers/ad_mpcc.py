@@ -19,8 +19,7 @@ class ADMPCCController(AdaptiveLoop):
 
     def __init__(self, track, settings=None, params=None, *, half_width=None):
         super().__init__(track, settings, params, half_width=half_width)
-        self.weights = WeightPredictor.from_settings(self.settings.paiml, self.params, self.mpcc.ref,
-                                                     self.settings.mpcc)
+        self.weights = WeightPredictor.from_settings(self.settings.paiml, self.params, self.mpcc.ref, self.mpcc)
 
     def reset(self, obs: Observation) -> None:
         self.weights.reset()

@@ -42,9 +42,20 @@ def nlp_identity(config: MPCCConfig, params: VehicleParams | None = None) -> str
     (default :class:`VehicleParams`) build (module docstring)."""
     params = params or VehicleParams()
     stages = StageNLP(config, params, build_model(params, config.dt, config.M).step)
-    graph = ca.Function("nlp", [stages.x, stages.p], [stages.f, stages.g]).serialize()
+    return _identity(stages.x, stages.p, stages.f, stages.g, stages.lbg, stages.ubg, config, params)
+
+
+def mpcc_identity(mpcc) -> str:
+    """:func:`nlp_identity` of a built :class:`admpcc.mpcc.MPCC`, from its own NLP, without building
+    its stages a second time."""
+    nlp = mpcc.nlp()
+    return _identity(nlp["x"], nlp["p"], nlp["f"], nlp["g"], nlp["lbg"], nlp["ubg"], mpcc.config, mpcc.params)
+
+
+def _identity(x, p, f, g, lbg, ubg, config: MPCCConfig, params) -> str:
+    graph = ca.Function("nlp", [x, p], [f, g]).serialize()
     return stable_hash({"graph": hashlib.sha256(graph.encode()).hexdigest(),
-                        "bounds": [list(map(float, stages.lbg)), list(map(float, stages.ubg))],
+                        "bounds": [list(map(float, lbg)), list(map(float, ubg))],
                         "settings": problem_settings(config), "vehicle": {k: getattr(params, k) for k in params.field_names()}})
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..mpcc.identity import UNRECORDED, differences, nlp_identity
+from ..mpcc.identity import UNRECORDED, differences, mpcc_identity
 from .features import TRACK_BOUND, feature_function, same_track, track_identity
 from .model import ANY_TRACK_MODEL, PAPER_MODEL, ModelError, ModelMismatchWarning, PaIMLModel, read_sidecar
 
@@ -35,15 +35,16 @@ def check_track(model: PaIMLModel, ref) -> None:
         f"--track NAME --scale S`, `admpcc labels generate`, `admpcc paiml train`")
 
 
-def check_mpcc(model: PaIMLModel, config, params=None) -> bool:
-    """Whether ``model`` was trained on labels of the MPCC that ``config`` (an
-    :class:`admpcc.mpcc.MPCCConfig`) and ``params`` build (:mod:`admpcc.mpcc.identity`); where
-    not, a :class:`ModelMismatchWarning` names both and says how to train one for this MPCC."""
-    recorded = (model.sidecar.get("mpcc") or {}).get("identity", UNRECORDED)
-    identity = nlp_identity(config, params)
+def check_mpcc(model: PaIMLModel, mpcc) -> bool:
+    """Whether ``model`` was trained on labels of the :class:`admpcc.mpcc.MPCC` ``mpcc``
+    (:mod:`admpcc.mpcc.identity`); where not, a :class:`ModelMismatchWarning` names both and says
+    how to train one for this MPCC."""
+    trained = model.sidecar.get("mpcc") or {}
+    recorded = trained.get("identity", UNRECORDED)
+    identity = mpcc_identity(mpcc)
     if recorded == identity:
         return True
-    changed = differences((model.sidecar.get("mpcc") or {}).get("settings"), config)
+    changed = differences(trained.get("settings"), mpcc.config)
     why = ("it records none: it was trained before models recorded their MPCC" if recorded == UNRECORDED
            else "; ".join(changed) or "the same settings, but the formulation or the vehicle changed since")
     warnings.warn(f"PaIML model {model.label} was trained on labels of MPCC {recorded}, and steers MPCC {identity} "
@@ -72,7 +73,7 @@ class WeightPredictor:
     the model's training ranges (``clamped``). ``model``: a :class:`PaIMLModel`, a model folder,
     or None for the track's default (:func:`model_for_track`); ``ref``: the track's centre line,
     which a model of the ``preview`` feature set needs and against which a model with ``theta``
-    is checked (:mod:`admpcc.paiml.features`); ``mpcc``: the configuration of the MPCC the weights
+    is checked (:mod:`admpcc.paiml.features`); ``mpcc``: the :class:`admpcc.mpcc.MPCC` the weights
     steer, against which the model's is checked (:func:`check_mpcc`, a warning where they differ)."""
 
     def __init__(self, model: PaIMLModel | str | Path | None = None, period: int = 1, params=None, ref=None,
@@ -86,7 +87,7 @@ class WeightPredictor:
             model = model_for_track(ref, model)
         self.model = model
         if mpcc is not None:
-            check_mpcc(model, mpcc, params)
+            check_mpcc(model, mpcc)
         try:
             self._features = feature_function(self.model.sidecar["feature_set"], ref)
         except ValueError as e:
