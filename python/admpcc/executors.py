@@ -95,7 +95,10 @@ class DaskExecutor:
         items = iter(items)
         shared = [self.client.scatter(s, broadcast=True) for s in shared]
         limit = in_flight or 2 * max(self.workers, 1)
-        keys, pending = {}, as_completed()
+        # This client's loop, not the process's default client's: with a second client in the process
+        # (a notebook's, a test's) the futures' events would bind to the wrong loop once a lost
+        # worker makes a finished future wait again.
+        keys, pending = {}, as_completed(loop=self.client.loop)
         for key, item in items:
             future = self.client.submit(fn, item, *shared, pure=False)
             keys[future.key] = key
