@@ -138,11 +138,12 @@ def test_a_belief_saved_and_loaded_plans_the_same(tmp_path):
 
 
 @pytest.mark.slow
-def test_the_first_lap_on_an_unseen_zone_at_the_floors_grip_completes():
+def test_the_first_lap_on_an_unseen_zone_at_the_floors_grip_completes_with_the_defaults():
     from admpcc.race import run_race
 
     scenario = load_scenario("kart-multi")
+    assert scenario.controller.grip.caution == "build-up"  # what a scenario gets that says nothing
     zones = [{**z.to_dict(), "mu": scenario.controller.grip.mu_floor} for z in scenario.zones]
-    scenario = scenario.with_changes({"controller.grip.caution": "build-up", "surface.zones": zones})
+    scenario = scenario.with_changes({"surface.zones": zones})
     summary, *_ = run_race(scenario, "a-mpcc", progress=False)
     assert summary["outcome"] == "completed", summary["failure_reason"]

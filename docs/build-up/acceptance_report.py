@@ -4,7 +4,8 @@ Reads runs/build-up-acceptance/NAME/runs/TRACK-SOLVER/summary.json (NAME: contro
 zones seed, solver; git-ignored) and writes docs/build-up/acceptance/README.md (the tables),
 laps.json (each race's outcome and lap times, the tables' data) and approach.png (each lap
 against the oracle's on the same layout). A layout is a circuit with its seeded zones.
-Usage: python docs/build-up/acceptance_report.py COMMIT [SOLVER]
+Usage: python docs/build-up/acceptance_report.py COMMIT [SOLVER [ORACLE_SOLVER]]
+(ORACLE_SOLVER: take the oracle's laps from that solver's run, where SOLVER's has none.)
 """
 
 import json
@@ -19,7 +20,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 RUNS, OUT = Path("runs/build-up-acceptance"), Path("docs/build-up/acceptance")
-CONFIGS = ("a-mpcc-none", "a-mpcc-build-up", "ad-mpcc-none", "ad-mpcc-build-up")
+CONFIGS = ("a-mpcc-none", "a-mpcc-build-up", "a-mpcc-build-up-1s", "ad-mpcc-none", "ad-mpcc-build-up")
 LAPS = 10
 
 
@@ -46,7 +47,7 @@ def spread(values: list[float]) -> str:
     return f"{np.median(values):.3f} / {max(values):.3f}" if values else "-"
 
 
-def tables(data: dict, commit: str, solver: str) -> str:
+def tables(data: dict, commit: str, solver: str, oracle_solver: str) -> str:
     oracle = data.get("oracle", {})
     configs = [c for c in CONFIGS if c in data]
     layouts = sorted({k for c in data.values() for k in c})
@@ -54,7 +55,8 @@ def tables(data: dict, commit: str, solver: str) -> str:
              f"Made by `docs/build-up/acceptance.sh {solver}` and `docs/build-up/acceptance_report.py`: "
              f"{len(layouts)} layouts (circuits x 0.25 with `--zones-seed` 200 and 300), {LAPS} laps, "
              "the scenarios of `docs/build-up/scenarios/multi-10-*.toml`, two races at a time on the "
-             "2-vCPU development machine. The oracle knows the true surface (same `q` as `a-mpcc`).", "",
+             "2-vCPU development machine. The oracle knows the true surface (same `q` as `a-mpcc`)"
+             + (f"; its laps are {oracle_solver}'s." if oracle_solver != solver else "."), "",
              "## Every layout, every lap", "",
              "| controller, caution | layouts completing 10 laps | crashes or spins on lap 1, 2, ..., 10 "
              "| failed solves / late steps (all races) |", "|---|---:|---|---:|"]
@@ -99,11 +101,14 @@ def plot(data: dict, path: Path) -> None:
 
 def main() -> None:
     commit, solver = sys.argv[1], sys.argv[2] if len(sys.argv) > 2 else "fatrop"
+    oracle_solver = sys.argv[3] if len(sys.argv) > 3 else solver
     data = races(solver)
+    if "oracle" not in data and oracle_solver != solver:
+        data["oracle"] = races(oracle_solver).get("oracle", {})
     out = OUT / solver
     out.mkdir(parents=True, exist_ok=True)
     (out / "laps.json").write_text(json.dumps({"commit": commit, "solver": solver, "races": data}, indent=1) + "\n")
-    (out / "README.md").write_text(tables(data, commit, solver))
+    (out / "README.md").write_text(tables(data, commit, solver, oracle_solver))
     plot(data, out / "approach.png")
     print(f"wrote {out}/README.md, laps.json and approach.png")
 

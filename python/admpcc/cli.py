@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from . import cli_args as arg
-from .defaults import GRIPS, MHE_PRIORS
+from .defaults import GRIPS, MHE_NAMED, MHE_PRIORS
 
 
 def _cmd_bench(args) -> int:
@@ -97,7 +97,7 @@ def _check_tracks(args, tracks) -> int:
 def _cmd_mhe(args) -> int:
     from .estimation import identification as check
 
-    result = check.check(json=args.json, prior=args.prior)
+    result = check.check(json=args.json, prior=args.prior, settings=args.settings)
     print(json.dumps(result, indent=2) if args.json else check.format_check(result))
     return 0 if result["passed"] else 1
 
@@ -204,6 +204,9 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--json", action="store_true", help="print the result as JSON")
     check.add_argument("--prior", choices=[p for p in MHE_PRIORS if p != "map"], default="paper",
                        help="the MHE's prior centre: eta_gt (the paper's) or the last identified estimate")
+    check.add_argument("--settings", choices=["paper", *MHE_NAMED], default="paper",
+                       help="(T, c, sigma) of every case: SPEC §4's for each case (paper), or the "
+                            "single- or multi-surface ones for all")
     check.set_defaults(func=_cmd_mhe)
 
     diff = sub.add_parser("diff", help="differentiable MPCC (Algorithm 1) tools")

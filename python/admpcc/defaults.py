@@ -57,6 +57,9 @@ MHE_SINGLE = {"T": 10, "c": 0.8, "sigma": 1.0}
 MHE_MULTI = {"T": 5, "c": 0.6, "sigma": 0.2}
 """MHE settings on several surfaces (SPEC §4)."""
 
+MHE_NAMED = {"single": MHE_SINGLE, "multi": MHE_MULTI}
+"""The two by name (``admpcc mhe check --settings``)."""
+
 DEADLINE_SHARE = 0.8
 """Share of the control period a controller's step may take by default (its deadline,
 :attr:`admpcc.controllers.ControllerSettings.deadline_ms`): an answer must come within the period
@@ -86,6 +89,15 @@ GRIPS = ("none", "map")
 """The adaptive controllers' ``grip`` settings: plan every stage with the MHE's current estimate
 (``none``, the paper's), or lower each stage's to a friction map's cautious value where that
 stage is (``map``, :mod:`admpcc.grip`)."""
+
+CAUTION = "build-up"
+"""The friction map's default ``caution``: plan no more grip than verified plus one step. Without
+it ``a-mpcc`` and ``ad-mpcc`` left the paper's multi-surface lap (at 268 and 276 m, with either
+SPEC §4 MHE setting) and ``a-mpcc`` 5 of the 20 seeded ten-lap layouts on lap 1; with it both
+lap the paper's zones and ``a-mpcc`` had no first-lap crash there. It costs the first lap on a
+road the car does not know (+13 % on the median layout, +23 % on the paper's dry lap) and 1-2 %
+on the later dry laps of ``a-mpcc`` (docs/build-up.md). ``"none"`` is the controller of the
+paper's method, which ``admpcc reproduce`` races without a map."""
 
 CAUTIONS = ("none", "build-up")
 """How a friction map's controller treats grip it has not verified (:mod:`admpcc.grip`):

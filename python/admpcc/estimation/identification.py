@@ -2,7 +2,8 @@
 
 Limit corners at several ``mu`` (single-surface settings), a step of ``mu`` in a limit corner
 (multi-surface settings), and a straight and a gentle corner on a slippery road, where the prior
-must hold because the tyres work far below their peak.
+must hold because the tyres work far below their peak. ``settings`` other than ``"paper"`` runs
+every case with one of the two settings, to see what each gives up where the other is meant.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import math
 import numpy as np
 
 from .. import _sim
-from ..defaults import DT, ETA_GT, MHE_MULTI, MHE_SINGLE
+from ..defaults import DT, ETA_GT, MHE_MULTI, MHE_NAMED, MHE_SINGLE
 from ..model import effective_peak_friction, eta_from_mu, tyre_friction
 from .mhe import MHE
 from .settings import MHEConfig
@@ -76,42 +77,48 @@ def ramp_ay(a_g: float, t_ramp: float = 0.5):
     return lambda t: a_g * 9.81 * min(t / t_ramp, 1.0)
 
 
-def check(json: bool = False, prior: str = "paper") -> dict:
+def check(json: bool = False, prior: str = "paper", settings: str = "paper") -> dict:
     """Runs the identification cases of SPEC §4 on the Rust plant with the MHE's ``prior``
-    centre (:data:`admpcc.defaults.MHE_PRIORS`); see the module docstring.
+    centre (:data:`admpcc.defaults.MHE_PRIORS`); see the module docstring. ``settings``:
+    ``"paper"`` (each case with SPEC §4's settings for it) or a key of :data:`admpcc.defaults.MHE_NAMED`
+    (every case with those).
 
     Returns the headline numbers, ``passed`` and one entry per case. With ``json`` a settle time
     that never came (``inf``) is written as ``None``, so the result is strict JSON.
     """
+    if settings != "paper" and settings not in MHE_NAMED:
+        raise ValueError(f"settings must be 'paper' or one of {', '.join(MHE_NAMED)}, got {settings!r}")
+    single, multi = (MHE_SINGLE, MHE_MULTI) if settings == "paper" else (MHE_NAMED[settings],) * 2
     cases = []
     for mu in IDENT_MUS:
-        rows = drive(lambda t, mu=mu: mu, ramp_ay(0.9 * mu), MHE(MHEConfig(**MHE_SINGLE, prior=prior)), t_end=4.0)
+        rows = drive(lambda t, mu=mu: mu, ramp_ay(0.9 * mu), MHE(MHEConfig(**single, prior=prior)), t_end=4.0)
         settle = _settle_time(rows, IDENT_TOL)
         err = float(np.max(np.abs(rows[rows[:, 0] >= IDENT_SETTLE_S, 1] / mu - 1.0)))
         util = float(np.min(np.max(rows[:, 3:5], axis=0)))
         cases.append({"name": f"limit corner, mu={mu}", "kind": "ident", "mu_true": mu,
-                      "settings": dict(MHE_SINGLE), "min_axle_peak_utilisation": util,
+                      "settings": dict(single), "min_axle_peak_utilisation": util,
                       "settle_s": settle, "max_rel_err": err,
                       "pass": settle <= IDENT_SETTLE_S and util > 0.8 and err <= IDENT_TOL})
     t_step = 3.0
-    rows = drive(lambda t: 1.2 if t < t_step else 0.7, ramp_ay(0.9 * 1.2), MHE(MHEConfig(**MHE_MULTI, prior=prior)), t_end=5.0)
+    rows = drive(lambda t: 1.2 if t < t_step else 0.7, ramp_ay(0.9 * 1.2), MHE(MHEConfig(**multi, prior=prior)), t_end=5.0)
     settle = _settle_time(rows, STEP_TOL, t_from=t_step)
     util = float(np.min(np.max(rows[(rows[:, 0] > 1.0) & (rows[:, 0] < t_step), 3:5], axis=0)))
     err = float(np.max(np.abs(rows[rows[:, 0] >= t_step + STEP_SETTLE_S, 1] / 0.7 - 1.0)))
     cases.append({"name": "mu step 1.2 -> 0.7 in a limit corner", "kind": "step", "mu_true": 0.7,
-                  "settings": dict(MHE_MULTI), "min_axle_peak_utilisation": util, "settle_s": settle,
+                  "settings": dict(multi), "min_axle_peak_utilisation": util, "settle_s": settle,
                   "max_rel_err": err, "pass": settle <= STEP_SETTLE_S and util > 0.8})
     prior_mu = effective_peak_friction(ETA_GT)[2]
     # A straight is driven with lane-keeping corrections (+-0.05 g) while accelerating and braking.
     surge = lambda t: 2.0 if (t // 1.0) % 2 == 0 else -2.0  # noqa: E731
     weave = lambda t: 0.05 * 9.81 * math.sin(2.0 * math.pi * t / 1.5)  # noqa: E731
-    for label, settings in (("single", MHE_SINGLE), ("multi", MHE_MULTI)):
+    pairs = (("single", MHE_SINGLE), ("multi", MHE_MULTI)) if settings == "paper" else ((settings, single),)
+    for label, chosen in pairs:
         for name, ay, accel in (("straight", weave, surge),
                                 (f"gentle corner {GENTLE_AY_G} g", ramp_ay(GENTLE_AY_G), None)):
-            rows = drive(lambda t: 0.7, ay, MHE(MHEConfig(**settings, prior=prior)), t_end=4.0, accel_of_t=accel)
+            rows = drive(lambda t: 0.7, ay, MHE(MHEConfig(**chosen, prior=prior)), t_end=4.0, accel_of_t=accel)
             drift = float(np.max(np.abs(rows[:, 1] / prior_mu - 1.0)))
             cases.append({"name": f"{name}, mu=0.7, {label}-surface settings", "kind": "drift",
-                          "mu_true": 0.7, "settings": dict(settings),
+                          "mu_true": 0.7, "settings": dict(chosen),
                           "max_axle_peak_utilisation": float(np.max(rows[:, 3:5])),
                           "max_drift": drift, "pass": drift <= DRIFT_TOL})
     if json:

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import settings as check
-from ..defaults import CAUTIONS, GRIP, GRIPS
+from ..defaults import CAUTION, CAUTIONS, GRIP, GRIPS
 
 
 @dataclass(frozen=True)
@@ -71,10 +71,10 @@ class GripSettings:
     verified_life_s: float = 300.0
     """A cell's verified value is the largest proven in the last this many seconds (the half life
     of the estimate's samples): grip proven five laps ago and not since may be gone."""
-    caution: str = "none"
+    caution: str = CAUTION
     """``"build-up"``: plan no grip beyond what is verified plus ``build_up``
     (:class:`admpcc.grip.GripBelief`); ``"none"``: the MHE's estimate wherever the map is not
-    lower (:data:`admpcc.defaults.CAUTIONS`)."""
+    lower (:data:`admpcc.defaults.CAUTIONS`). Default and why: :data:`admpcc.defaults.CAUTION`."""
     build_up: float = 0.1
     """With ``caution = "build-up"``: how much more grip than verified a stage may use, per
     pass (the car uses at most ``profile_factor`` of what it plans, the envelope's share, so a
