@@ -60,6 +60,14 @@ MHE_MULTI = {"T": 5, "c": 0.6, "sigma": 0.2}
 MHE_NAMED = {"single": MHE_SINGLE, "multi": MHE_MULTI}
 """The two by name (``admpcc mhe check --settings``)."""
 
+MHE_DEFAULT = MHE_MULTI
+"""``MHEConfig``'s defaults, for a road whose grip the user does not know: the multi-surface
+settings. They pass every case of ``admpcc mhe check`` (identified within 0.5 % in 0.5-0.7 s where
+the single-surface ones take 0.55-0.8 s, a step settled in 0.15 s against 0.30 s, drift from the
+prior 1.8 % against 0.9 %, under 2 %), drive the paper's dry lap as fast with the build-up, and
+lap a zone that appears on lap 5 where ``a-mpcc`` with the single-surface ones left the track
+(docs/build-up.md). The built-in paper scenarios keep SPEC §4's own pairing."""
+
 DEADLINE_SHARE = 0.8
 """Share of the control period a controller's step may take by default (its deadline,
 :attr:`admpcc.controllers.ControllerSettings.deadline_ms`): an answer must come within the period

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .. import settings as check
-from ..defaults import MHE_PRIORS, MHE_SINGLE
+from ..defaults import MHE_DEFAULT, MHE_PRIORS
 
 
 @dataclass(frozen=True)
@@ -13,13 +13,14 @@ class MHEConfig:
     """How :class:`admpcc.estimation.MHE` estimates ``eta`` (its module docstring explains each
     choice). The control period and the model's sub-steps are the MPCC's, not settings here."""
 
-    T: int = MHE_SINGLE["T"]
-    """Window, samples (SPEC §4: 10 on one surface, 5 on several). The cost sums the residuals
-    ``tau = 1 .. T-1``, so it needs two samples at least."""
-    c: float = MHE_SINGLE["c"]
-    """Forgetting factor in (0, 1] (SPEC §4: 0.8 on one surface, 0.6 on several)."""
-    sigma: float = MHE_SINGLE["sigma"]
-    """Weight of the prior (SPEC §4: 1.0 on one surface, 0.2 on several)."""
+    T: int = MHE_DEFAULT["T"]
+    """Window, samples (SPEC §4: 10 on one surface, 5 on several; default 5,
+    :data:`admpcc.defaults.MHE_DEFAULT`). The cost sums the residuals ``tau = 1 .. T-1``, so it
+    needs two samples at least."""
+    c: float = MHE_DEFAULT["c"]
+    """Forgetting factor in (0, 1] (SPEC §4: 0.8 on one surface, 0.6 on several; default 0.6)."""
+    sigma: float = MHE_DEFAULT["sigma"]
+    """Weight of the prior (SPEC §4: 1.0 on one surface, 0.2 on several; default 0.2)."""
     prior: str = "paper"
     """The prior's centre: ``"paper"`` (``eta_gt``, eq. 4), ``"identified"`` (the last estimate
     made where a tyre worked near its peak) or ``"map"`` (that, moved to the friction map's value
