@@ -193,11 +193,25 @@ def test_check_report_passes():
     assert r["straight_max_drift"] <= 0.02
 
 
+@pytest.mark.slow
+def test_the_default_mhe_settings_pass_every_case_of_the_check():
+    from dataclasses import asdict
+
+    default = {k: asdict(MHEConfig())[k] for k in ("T", "c", "sigma")}
+    name = next(n for n, s in mhe_mod.MHE_NAMED.items() if s == default)
+    r = mhe_mod.check(settings=name)
+    assert all(c["settings"] == default for c in r["cases"])
+    assert r["passed"], [c for c in r["cases"] if not c["pass"]]
+    with pytest.raises(ValueError, match="settings must be"):
+        mhe_mod.check(settings="wet")
+
+
 def test_a_mpcc_controller_feeds_the_mhe_and_solves_with_its_eta(kart):
     from admpcc.controllers import AMPCCController, Observation, make_controller
     from admpcc.scenarios import load_scenario
 
-    sc = load_scenario("kart-multi")
+    # Without the build-up, which plans under the MHE's estimate until the grip is verified.
+    sc = load_scenario("kart-multi").with_changes({"controller.grip.caution": "none"})
     ctrl = make_controller("a-mpcc", kart, sc)
     assert isinstance(ctrl, AMPCCController)
     assert (ctrl.mhe.T, ctrl.mhe.c, ctrl.mhe.sigma) == (sc.controller.mhe.T, sc.controller.mhe.c,

@@ -30,8 +30,12 @@ class Feed:
         return self.mhe.effective_mu
 
 
+# The map's cautious value alone, without the build-up (test_verified has its tests).
+_NO_CAUTION = GripSettings(caution="none")
+
+
 def test_a_straight_at_constant_speed_leaves_the_map_unchanged():
-    belief = GripBelief(1000.0, VehicleParams())
+    belief = GripBelief(1000.0, VehicleParams(), _NO_CAUTION)
     straight = lambda t: 0.0  # noqa: E731
     drive(lambda t: 0.7, straight, Feed(MHE(MHEConfig(**MHE_MULTI)), belief), t_end=4.0, accel_of_t=straight)
     assert belief.map.samples == 0 and belief.map.lowest() == np.inf
@@ -41,7 +45,7 @@ def test_a_straight_at_constant_speed_leaves_the_map_unchanged():
 
 
 def test_a_limit_corner_teaches_the_map_the_road_and_the_plan_is_lowered_there():
-    belief = GripBelief(1000.0, VehicleParams())
+    belief = GripBelief(1000.0, VehicleParams(), _NO_CAUTION)
     drive(lambda t: 0.6, ramp_ay(0.9 * 0.6), Feed(MHE(MHEConfig(**MHE_MULTI)), belief), t_end=4.0)
     m = belief.map
     assert m.samples > 20
