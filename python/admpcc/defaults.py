@@ -100,9 +100,9 @@ stage is (``map``, :mod:`admpcc.grip`)."""
 
 CAUTION = "build-up"
 """The friction map's default ``caution``: plan no more grip than verified plus one step. Without
-it ``a-mpcc`` and ``ad-mpcc`` left the paper's multi-surface lap (at 268 and 276 m, with either
-SPEC §4 MHE setting) and ``a-mpcc`` 5 of the 20 seeded ten-lap layouts on lap 1; with it both
-lap the paper's zones and ``a-mpcc`` had no first-lap crash there. It costs the first lap on a
+it ``ad-mpcc`` left the paper's multi-surface lap with either SPEC §4 MHE setting (276 m),
+``a-mpcc`` with the single-surface one (268 m), and ``a-mpcc`` 5 of the 20 seeded ten-lap
+layouts on lap 1; with it both lap the paper's zones and ``a-mpcc`` had no first-lap crash there. It costs the first lap on a
 road the car does not know (+13 % on the median layout, +23 % on the paper's dry lap) and 1-2 %
 on the later dry laps of ``a-mpcc`` (docs/build-up.md). ``"none"`` is the controller of the
 paper's method, which ``admpcc reproduce`` races without a map."""
