@@ -62,11 +62,10 @@ MHE_NAMED = {"single": MHE_SINGLE, "multi": MHE_MULTI}
 
 MHE_DEFAULT = MHE_MULTI
 """``MHEConfig``'s defaults, for a road whose grip the user does not know: the multi-surface
-settings. They pass every case of ``admpcc mhe check`` (identified within 0.5 % in 0.5-0.7 s where
-the single-surface ones take 0.55-0.8 s, a step settled in 0.15 s against 0.30 s, drift from the
-prior 1.8 % against 0.9 %, under 2 %), drive the paper's dry lap as fast with the build-up, and
-lap a zone that appears on lap 5 where ``a-mpcc`` with the single-surface ones left the track
-(docs/build-up.md). The built-in paper scenarios keep SPEC §4's own pairing."""
+settings. They pass every case of ``admpcc mhe check``, the single-surface cases too, settle a
+change of grip sooner, and see a zone that appears on road already verified dry, which the
+build-up cannot (docs/build-up.md has the comparison). The built-in paper scenarios keep SPEC
+§4's own pairing."""
 
 DEADLINE_SHARE = 0.8
 """Share of the control period a controller's step may take by default (its deadline,
@@ -99,12 +98,10 @@ GRIPS = ("none", "map")
 stage is (``map``, :mod:`admpcc.grip`)."""
 
 CAUTION = "build-up"
-"""The friction map's default ``caution``: plan no more grip than verified plus one step. Without
-it ``ad-mpcc`` left the paper's multi-surface lap with either SPEC §4 MHE setting (276 m),
-``a-mpcc`` with the single-surface one (268 m), and ``a-mpcc`` 5 of the 20 seeded ten-lap
-layouts on lap 1; with it both lap the paper's zones and ``a-mpcc`` had no first-lap crash there. It costs the first lap on a
-road the car does not know (+13 % on the median layout, +23 % on the paper's dry lap) and 1-2 %
-on the later dry laps of ``a-mpcc`` (docs/build-up.md). ``"none"`` is the controller of the
+"""The friction map's default ``caution``: plan no more grip than verified plus one step. No
+estimator knows a patch before the tyres touch it, so a controller at the dry limit everywhere
+meets some zones too fast; building up, as a driver does, costs the first laps on a road the car
+does not know instead (docs/build-up.md has the races). ``"none"`` is the controller of the
 paper's method, which ``admpcc reproduce`` races without a map."""
 
 CAUTIONS = ("none", "build-up")

@@ -88,30 +88,31 @@ def check(json: bool = False, prior: str = "paper", settings: str = "paper") -> 
     """
     if settings != "paper" and settings not in MHE_NAMED:
         raise ValueError(f"settings must be 'paper' or one of {', '.join(MHE_NAMED)}, got {settings!r}")
-    single, multi = (MHE_SINGLE, MHE_MULTI) if settings == "paper" else (MHE_NAMED[settings],) * 2
+    # The limit corners' and the step's settings: SPEC §4's for each, or the chosen ones for both.
+    ident, step = (MHE_SINGLE, MHE_MULTI) if settings == "paper" else (MHE_NAMED[settings],) * 2
     cases = []
     for mu in IDENT_MUS:
-        rows = drive(lambda t, mu=mu: mu, ramp_ay(0.9 * mu), MHE(MHEConfig(**single, prior=prior)), t_end=4.0)
+        rows = drive(lambda t, mu=mu: mu, ramp_ay(0.9 * mu), MHE(MHEConfig(**ident, prior=prior)), t_end=4.0)
         settle = _settle_time(rows, IDENT_TOL)
         err = float(np.max(np.abs(rows[rows[:, 0] >= IDENT_SETTLE_S, 1] / mu - 1.0)))
         util = float(np.min(np.max(rows[:, 3:5], axis=0)))
         cases.append({"name": f"limit corner, mu={mu}", "kind": "ident", "mu_true": mu,
-                      "settings": dict(single), "min_axle_peak_utilisation": util,
+                      "settings": dict(ident), "min_axle_peak_utilisation": util,
                       "settle_s": settle, "max_rel_err": err,
                       "pass": settle <= IDENT_SETTLE_S and util > 0.8 and err <= IDENT_TOL})
     t_step = 3.0
-    rows = drive(lambda t: 1.2 if t < t_step else 0.7, ramp_ay(0.9 * 1.2), MHE(MHEConfig(**multi, prior=prior)), t_end=5.0)
+    rows = drive(lambda t: 1.2 if t < t_step else 0.7, ramp_ay(0.9 * 1.2), MHE(MHEConfig(**step, prior=prior)), t_end=5.0)
     settle = _settle_time(rows, STEP_TOL, t_from=t_step)
     util = float(np.min(np.max(rows[(rows[:, 0] > 1.0) & (rows[:, 0] < t_step), 3:5], axis=0)))
     err = float(np.max(np.abs(rows[rows[:, 0] >= t_step + STEP_SETTLE_S, 1] / 0.7 - 1.0)))
     cases.append({"name": "mu step 1.2 -> 0.7 in a limit corner", "kind": "step", "mu_true": 0.7,
-                  "settings": dict(multi), "min_axle_peak_utilisation": util, "settle_s": settle,
+                  "settings": dict(step), "min_axle_peak_utilisation": util, "settle_s": settle,
                   "max_rel_err": err, "pass": settle <= STEP_SETTLE_S and util > 0.8})
     prior_mu = effective_peak_friction(ETA_GT)[2]
     # A straight is driven with lane-keeping corrections (+-0.05 g) while accelerating and braking.
     surge = lambda t: 2.0 if (t // 1.0) % 2 == 0 else -2.0  # noqa: E731
     weave = lambda t: 0.05 * 9.81 * math.sin(2.0 * math.pi * t / 1.5)  # noqa: E731
-    pairs = (("single", MHE_SINGLE), ("multi", MHE_MULTI)) if settings == "paper" else ((settings, single),)
+    pairs = (("single", MHE_SINGLE), ("multi", MHE_MULTI)) if settings == "paper" else ((settings, ident),)
     for label, chosen in pairs:
         for name, ay, accel in (("straight", weave, surge),
                                 (f"gentle corner {GENTLE_AY_G} g", ramp_ay(GENTLE_AY_G), None)):

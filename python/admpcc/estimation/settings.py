@@ -14,13 +14,13 @@ class MHEConfig:
     choice). The control period and the model's sub-steps are the MPCC's, not settings here."""
 
     T: int = MHE_DEFAULT["T"]
-    """Window, samples (SPEC §4: 10 on one surface, 5 on several; default 5,
-    :data:`admpcc.defaults.MHE_DEFAULT`). The cost sums the residuals ``tau = 1 .. T-1``, so it
-    needs two samples at least."""
+    """Window, samples (SPEC §4: 10 on one surface, 5 on several; the defaults of ``T``, ``c`` and
+    ``sigma`` are :data:`admpcc.defaults.MHE_DEFAULT`). The cost sums the residuals
+    ``tau = 1 .. T-1``, so it needs two samples at least."""
     c: float = MHE_DEFAULT["c"]
-    """Forgetting factor in (0, 1] (SPEC §4: 0.8 on one surface, 0.6 on several; default 0.6)."""
+    """Forgetting factor in (0, 1] (SPEC §4: 0.8 on one surface, 0.6 on several)."""
     sigma: float = MHE_DEFAULT["sigma"]
-    """Weight of the prior (SPEC §4: 1.0 on one surface, 0.2 on several; default 0.2)."""
+    """Weight of the prior (SPEC §4: 1.0 on one surface, 0.2 on several)."""
     prior: str = "paper"
     """The prior's centre: ``"paper"`` (``eta_gt``, eq. 4), ``"identified"`` (the last estimate
     made where a tyre worked near its peak) or ``"map"`` (that, moved to the friction map's value

@@ -54,10 +54,9 @@ class MPCCConfig:
     tube: float | None = 0.5
     """With ``line``: every stage after the first within this distance of the driving line, m
     (soft rows, with the speed rows' penalty), so that the envelope it is held under is that of
-    the line it is on; None: no such rows. 1.0 let a car off the line by most of a metre enter a
-    tight corner at the line's envelope on a path tighter than the line, and understeer off;
-    0.5 took the seeded ten-lap layouts' crashes with the build-up from 7 of 40 races to 2 of 40
-    for about 0.7 % of lap time (docs/build-up.md)."""
+    the line it is on; None: no such rows. A wider tube lets a car off the line enter a tight
+    corner at the line's envelope on a path tighter than the line, and understeer off
+    (docs/build-up.md compares 1 m and 0.5 m)."""
     line_settings: LineSettings = field(default_factory=LineSettings)
     """How the driving line is found (:class:`admpcc.model.line.LineSettings`)."""
     speed_rows: bool = True
